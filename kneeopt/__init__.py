@@ -1,0 +1,26 @@
+"""kneeopt: closed-loop kinematic models of the human knee, their fits, measurement and views."""
+
+from .errors import (
+    DataError,
+    DriverRangeError,
+    InfeasiblePoseError,
+    KneeoptError,
+    ModelError,
+    SolverError,
+    UnknownNameError,
+)
+from .motion import Motion
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DataError",
+    "DriverRangeError",
+    "InfeasiblePoseError",
+    "KneeoptError",
+    "ModelError",
+    "Motion",
+    "SolverError",
+    "UnknownNameError",
+    "__version__",
+]

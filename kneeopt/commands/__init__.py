@@ -1,0 +1,1 @@
+"""Sub-commands of the ``kneeopt`` CLI, one module per capability."""

@@ -1,0 +1,1 @@
+"""Result files: atomic writing, motion and result formats."""

@@ -1,0 +1,242 @@
+"""The motion type: a sequence of relative poses with an optional driver value per pose.
+
+One type everywhere: a sweep of a mechanism, a reference motion for a fit, a
+camera measurement and an MRI trial are all a :class:`Motion`.
+
+CSV format (``Motion.to_csv`` / ``Motion.from_csv``): optional comment lines
+``# fixed_frame=tibia``, ``# moving_frame=femur``, ``# driver=delta``, then a header and
+one row per pose with the columns ``sample``, optionally ``time_s`` and ``driver_deg``
+(or ``driver_mm``), ``alpha_deg, beta_deg, gamma_deg, px_mm, py_mm, pz_mm`` (Grood-Suntay,
+seed 000 Eq. 2.16) and ``r11 ... r33`` (the rotation matrix, row by row, written so that
+round trips are exact). The reader takes the rotation from ``r11 ... r33`` when present,
+otherwise from the angles, and ignores columns it does not know (a ``kneeopt sweep``
+CSV is a motion file).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataError
+from .kinematics.spatial import grood_suntay_array, grood_suntay_matrix
+from .units import DEG, MM
+
+R_COLUMNS = [f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)]
+GS_COLUMNS = ["alpha_deg", "beta_deg", "gamma_deg", "px_mm", "py_mm", "pz_mm"]
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A sequence of poses ``T_fixed_moving``.
+
+    Attributes
+    ----------
+    poses : (n, 4, 4) array
+        Pose of the moving frame in the fixed frame [m], ``x_fixed = T @ x_moving``.
+    driver : (n,) array or None
+        Driver value per pose, SI (rad for angles, m for lengths).
+    driver_name : str or None
+    driver_unit : {'rad', 'm'} or None
+    fixed_frame, moving_frame : str
+    time : (n,) array or None
+        Time per pose [s].
+    """
+
+    poses: np.ndarray
+    driver: np.ndarray | None = None
+    driver_name: str | None = None
+    driver_unit: str | None = None
+    fixed_frame: str = "fixed"
+    moving_frame: str = "moving"
+    time: np.ndarray | None = None
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        poses = np.asarray(self.poses, dtype=float)
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise DataError(f"motion poses must have shape (n, 4, 4), got {poses.shape}")
+        bad = ~np.isfinite(poses).all(axis=(1, 2))
+        if bad.any():
+            raise DataError(f"motion pose {int(np.flatnonzero(bad)[0])} is not finite (NaN or inf)")
+        RtR = np.einsum("nji,njk->nik", poses[:, :3, :3], poses[:, :3, :3])
+        err = np.abs(RtR - np.eye(3)).max(axis=(1, 2)) if len(poses) else np.zeros(0)
+        if (err > 1e-6).any():
+            i = int(np.argmax(err))
+            raise DataError(f"motion pose {i} has a rotation that is not orthonormal (error {err[i]:.2e})")
+        object.__setattr__(self, "poses", poses)
+        for name in ("driver", "time"):
+            v = getattr(self, name)
+            if v is not None:
+                v = np.asarray(v, dtype=float).reshape(-1)
+                if v.shape[0] != poses.shape[0]:
+                    raise DataError(f"motion {name} has {v.shape[0]} values for {poses.shape[0]} poses")
+                if not np.isfinite(v).all():
+                    raise DataError(f"motion {name} value at pose {int(np.flatnonzero(~np.isfinite(v))[0])} is not finite")
+                object.__setattr__(self, name, v)
+
+    def __len__(self) -> int:
+        return self.poses.shape[0]
+
+    # ------------------------------------------------------------------ views
+    @property
+    def rotations(self) -> np.ndarray:
+        """(n, 3, 3) rotations of the moving frame in the fixed frame."""
+        return self.poses[:, :3, :3]
+
+    @property
+    def translations(self) -> np.ndarray:
+        """(n, 3) origins of the moving frame in the fixed frame [m]."""
+        return self.poses[:, :3, 3]
+
+    def grood_suntay(self) -> np.ndarray:
+        """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] (seed 000 Eq. 2.16-2.19)."""
+        return grood_suntay_array(self.poses)
+
+    def inverse(self) -> "Motion":
+        """The same motion seen from the other body: poses ``T_moving_fixed``."""
+        from .kinematics.spatial import inverse_pose
+
+        return Motion(
+            inverse_pose(self.poses), self.driver, self.driver_name, self.driver_unit,
+            self.moving_frame, self.fixed_frame, self.time, dict(self.meta),
+        )
+
+    def subset(self, index) -> "Motion":
+        idx = np.asarray(index)
+        return Motion(
+            self.poses[idx],
+            None if self.driver is None else self.driver[idx],
+            self.driver_name, self.driver_unit, self.fixed_frame, self.moving_frame,
+            None if self.time is None else self.time[idx], dict(self.meta),
+        )
+
+    @classmethod
+    def from_grood_suntay(cls, angles_rad, p_m, **kwargs) -> "Motion":
+        """Build from (n, 3) Grood-Suntay angles [rad] and (n, 3) translations [m]."""
+        angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
+        p = np.atleast_2d(np.asarray(p_m, dtype=float))
+        poses = np.tile(np.eye(4), (len(angles), 1, 1))
+        for i, (a, b, g) in enumerate(angles):
+            poses[i, :3, :3] = grood_suntay_matrix(a, b, g)
+        poses[:, :3, 3] = p
+        return cls(poses, **kwargs)
+
+    # ------------------------------------------------------------------ CSV
+    def to_csv_text(self, extra_columns: dict[str, np.ndarray] | None = None) -> str:
+        """The CSV text of this motion (see the module docstring)."""
+        buf = io.StringIO()
+        buf.write(f"# fixed_frame={self.fixed_frame}\n# moving_frame={self.moving_frame}\n")
+        if self.driver_name:
+            buf.write(f"# driver={self.driver_name}\n")
+        header = ["sample"]
+        if self.time is not None:
+            header.append("time_s")
+        dcol = None
+        if self.driver is not None:
+            dcol = "driver_mm" if self.driver_unit == "m" else "driver_deg"
+            header.append(dcol)
+        header += GS_COLUMNS
+        extra = extra_columns or {}
+        header += list(extra)
+        header += R_COLUMNS
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(header)
+        gs = self.grood_suntay()
+        for i in range(len(self)):
+            row = [str(i)]
+            if self.time is not None:
+                row.append(f"{self.time[i]:.9g}")
+            if dcol:
+                scale = MM if self.driver_unit == "m" else DEG
+                row.append(f"{self.driver[i] / scale:.12g}")
+            row += [f"{gs[i, k] / DEG:.12g}" for k in range(3)]
+            row += [f"{gs[i, k] / MM:.12g}" for k in range(3, 6)]
+            row += [f"{float(np.asarray(v)[i]):.12g}" for v in extra.values()]
+            row += [f"{x:.17g}" for x in self.poses[i, :3, :3].reshape(-1)]
+            w.writerow(row)
+        return buf.getvalue()
+
+    def to_csv(self, path, extra_columns: dict[str, np.ndarray] | None = None) -> Path:
+        """Write atomically to ``path``."""
+        from .io.files import atomic_write_text
+
+        return atomic_write_text(path, self.to_csv_text(extra_columns))
+
+    @classmethod
+    def from_csv(cls, path) -> "Motion":
+        """Read a motion CSV; errors name the file, the row and the column."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise DataError(f"{path}: cannot read motion file ({exc.strerror})") from None
+        meta: dict[str, str] = {}
+        lines = []
+        for line in text.splitlines():
+            if line.startswith("#"):
+                if "=" in line:
+                    k, v = line[1:].split("=", 1)
+                    meta[k.strip()] = v.strip()
+                continue
+            if line.strip():
+                lines.append(line)
+        if not lines:
+            raise DataError(f"{path}: no header row")
+        rows = list(csv.reader(lines))
+        header = [h.strip() for h in rows[0]]
+        body = rows[1:]
+        if not body:
+            raise DataError(f"{path}: no data rows")
+        col = {h: i for i, h in enumerate(header)}
+        have_r = all(c in col for c in R_COLUMNS)
+        need = ["px_mm", "py_mm", "pz_mm"] + ([] if have_r else ["alpha_deg", "beta_deg", "gamma_deg"])
+        missing = [c for c in need if c not in col]
+        if missing:
+            raise DataError(
+                f"{path}: missing column(s) {', '.join(missing)}; a motion CSV needs px_mm, py_mm, pz_mm and "
+                f"either r11..r33 or alpha_deg, beta_deg, gamma_deg"
+            )
+
+        def number(r, name, lineno):
+            try:
+                v = float(r[col[name]])
+            except (ValueError, IndexError):
+                raise DataError(f"{path}: row {lineno}, column {name}: not a number") from None
+            if not np.isfinite(v):
+                raise DataError(f"{path}: row {lineno}, column {name}: value is {r[col[name]].strip()}")
+            return v
+
+        n = len(body)
+        poses = np.tile(np.eye(4), (n, 1, 1))
+        driver = None
+        dname = next((c for c in ("driver_deg", "driver_mm") if c in col), None)
+        if dname:
+            driver = np.empty(n)
+        time = np.empty(n) if "time_s" in col else None
+        for i, r in enumerate(body):
+            lineno = i + 2
+            p = [number(r, c, lineno) * MM for c in ("px_mm", "py_mm", "pz_mm")]
+            if have_r:
+                R = np.array([number(r, c, lineno) for c in R_COLUMNS]).reshape(3, 3)
+            else:
+                a, b, g = (number(r, c, lineno) * DEG for c in ("alpha_deg", "beta_deg", "gamma_deg"))
+                R = grood_suntay_matrix(a, b, g)
+            poses[i, :3, :3] = R
+            poses[i, :3, 3] = p
+            if dname:
+                driver[i] = number(r, dname, lineno) * (DEG if dname == "driver_deg" else MM)
+            if time is not None:
+                time[i] = number(r, "time_s", lineno)
+        try:
+            return cls(
+                poses, driver, meta.get("driver"), None if dname is None else ("rad" if dname == "driver_deg" else "m"),
+                meta.get("fixed_frame", "fixed"), meta.get("moving_frame", "moving"), time,
+                {"source": str(path)},
+            )
+        except DataError as exc:
+            raise DataError(f"{path}: {exc}") from None

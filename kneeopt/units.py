@@ -1,0 +1,46 @@
+"""Unit conversion at the boundary: SI inside, mm and degrees for people."""
+
+from __future__ import annotations
+
+import numpy as np
+
+MM = 1e-3  #: one millimetre in metres
+DEG = np.pi / 180.0  #: one degree in radians
+
+
+def mm_to_m(x):
+    return np.asarray(x, dtype=float) * MM
+
+
+def m_to_mm(x):
+    return np.asarray(x, dtype=float) / MM
+
+
+def deg_to_rad(x):
+    return np.asarray(x, dtype=float) * DEG
+
+
+def rad_to_deg(x):
+    return np.asarray(x, dtype=float) / DEG
+
+
+def to_display(value, unit: str):
+    """Convert an SI value of kind ``unit`` ('m' or 'rad') to mm or deg."""
+    if unit == "m":
+        return float(value) / MM
+    if unit == "rad":
+        return float(value) / DEG
+    return float(value)
+
+
+def from_display(value, unit: str):
+    """Convert a value given in mm or deg to SI for kind ``unit`` ('m' or 'rad')."""
+    if unit == "m":
+        return float(value) * MM
+    if unit == "rad":
+        return float(value) * DEG
+    return float(value)
+
+
+def display_unit(unit: str) -> str:
+    return {"m": "mm", "rad": "deg"}.get(unit, unit)
