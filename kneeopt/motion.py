@@ -97,7 +97,7 @@ class Motion:
         """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] (seed 000 Eq. 2.16-2.19)."""
         return grood_suntay_array(self.poses)
 
-    def inverse(self) -> "Motion":
+    def inverse(self) -> Motion:
         """The same motion seen from the other body: poses ``T_moving_fixed``."""
         from .kinematics.spatial import inverse_pose
 
@@ -106,7 +106,7 @@ class Motion:
             self.moving_frame, self.fixed_frame, self.time, dict(self.meta),
         )
 
-    def subset(self, index) -> "Motion":
+    def subset(self, index) -> Motion:
         idx = np.asarray(index)
         return Motion(
             self.poses[idx],
@@ -116,7 +116,7 @@ class Motion:
         )
 
     @classmethod
-    def from_grood_suntay(cls, angles_rad, p_m, **kwargs) -> "Motion":
+    def from_grood_suntay(cls, angles_rad, p_m, **kwargs) -> Motion:
         """Build from (n, 3) Grood-Suntay angles [rad] and (n, 3) translations [m]."""
         angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
         p = np.atleast_2d(np.asarray(p_m, dtype=float))
@@ -168,7 +168,7 @@ class Motion:
         return atomic_write_text(path, self.to_csv_text(extra_columns))
 
     @classmethod
-    def from_csv(cls, path) -> "Motion":
+    def from_csv(cls, path) -> Motion:
         """Read a motion CSV; errors name the file, the row and the column."""
         path = Path(path)
         try:

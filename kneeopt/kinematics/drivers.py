@@ -1,0 +1,157 @@
+"""Drivers: the one scalar that moves a one-degree-of-freedom mechanism along its path.
+
+Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the Grood-Suntay
+flexion angle alpha of ``R_fixed_moving`` (seed 000 Eq. 2.18), and the angle at a
+named point between two named points (seed 000 Eq. 2.3: delta, at A1 between
+A1->A2 and A1->B1). Each knows its value (N,) [rad or m] and Jacobian (N, nv)
+over a batch, and its admissible range.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DriverRangeError, UnknownNameError
+from ..model.mechanism import Mechanism
+from ..units import display_unit, to_display
+from .state import BatchKinematics
+
+FLEXION_NAMES = ("flexion", "alpha")
+
+
+class Driver:
+    """Base: ``name``, ``unit`` ('rad' or 'm'), ``range`` (lo, hi) SI, ``value`` and ``jacobian``."""
+
+    name: str
+    unit: str = "rad"
+    range: tuple[float, float] = (-np.pi, np.pi)
+    frames: tuple[str, ...] = ()
+    oriented: tuple[str, ...] = ()
+
+    def value(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def jacobian(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def check(self, v: float) -> None:
+        """Raise :class:`DriverRangeError` when ``v`` [SI] is outside the admissible range."""
+        lo, hi = self.range
+        if not np.isfinite(v) or v < lo - 1e-12 or v > hi + 1e-12:
+            u = display_unit(self.unit)
+            raise DriverRangeError(
+                f"driver '{self.name}' value {to_display(v, self.unit):g} {u} is outside its range "
+                f"[{to_display(lo, self.unit):g}, {to_display(hi, self.unit):g}] {u}"
+            )
+
+
+class JointDriver(Driver):
+    """The coordinate of a one-degree-of-freedom joint (revolute, continuous, prismatic)."""
+
+    def __init__(self, mech: Mechanism, joint: str):
+        js = mech.pinocchio.joints[joint]
+        j = mech.joint(joint)
+        self.name = joint
+        self.idx_q, self.idx_v = js.idx_q, js.idx_v
+        self.unit = "m" if j.type == "prismatic" else "rad"
+        lo = j.lower if j.lower is not None else (-np.pi if self.unit == "rad" else -np.inf)
+        hi = j.upper if j.upper is not None else (np.pi if self.unit == "rad" else np.inf)
+        self.range = (lo, hi)
+        self._e = np.zeros(mech.pinocchio.model.nv)
+        self._e[self.idx_v] = 1.0
+
+    def value(self, bk):
+        return bk.Q[:, self.idx_q].copy()
+
+    def jacobian(self, bk):
+        return np.broadcast_to(self._e, (bk.Q.shape[0], self._e.shape[0]))
+
+
+class FlexionDriver(Driver):
+    """Grood-Suntay flexion alpha = atan2(r21, r22) of ``R_fixed_moving`` (seed 000 Eq. 2.18)."""
+
+    def __init__(self, mech: Mechanism, name: str = "flexion"):
+        self.name = name
+        self.fixed, self.moving = mech.fixed_link, mech.moving_link
+        self.oriented = (self.fixed, self.moving)
+        self.range = (-np.pi, np.pi)
+
+    def _R(self, bk):
+        Rf = bk.rotation(self.fixed)
+        return Rf, np.einsum("nji,njk->nik", Rf, bk.rotation(self.moving))
+
+    def value(self, bk):
+        _, R = self._R(bk)
+        return np.arctan2(R[:, 1, 0], R[:, 1, 1])
+
+    def jacobian(self, bk):
+        Rf, R = self._R(bk)
+        # relative angular velocity in the fixed frame, (N, 3, nv)
+        W = np.einsum("nji,njv->niv", Rf, bk.angular_jacobian(self.moving) - bk.angular_jacobian(self.fixed))
+        # dR = [w]x R: dR[1,0] = w_z R00 - w_x R20, dR[1,1] = w_z R01 - w_x R21
+        d10 = R[:, 0, 0, None] * W[:, 2] - R[:, 2, 0, None] * W[:, 0]
+        d11 = R[:, 0, 1, None] * W[:, 2] - R[:, 2, 1, None] * W[:, 0]
+        r10, r11 = R[:, 1, 0, None], R[:, 1, 1, None]
+        return (r11 * d10 - r10 * d11) / (r10 * r10 + r11 * r11)
+
+
+class PointAngleDriver(Driver):
+    """Angle at ``vertex`` between ``vertex->point1`` and ``vertex->point2``, in [0, pi]."""
+
+    def __init__(self, mech: Mechanism, name: str):
+        d = next(x for x in mech.drivers if x.name == name)
+        self.name = name
+        self.vertex, self.p1, self.p2 = d.vertex, d.point1, d.point2
+        self.frames = (d.vertex, d.point1, d.point2)
+        self.range = (0.0, np.pi)
+
+    def _vectors(self, bk):
+        v = bk.position(self.vertex)
+        return bk.position(self.p1) - v, bk.position(self.p2) - v
+
+    def value(self, bk):
+        u, w = self._vectors(bk)
+        c = _cross(u, w)
+        return np.arctan2(np.sqrt((c * c).sum(axis=1)), (u * w).sum(axis=1))
+
+    def jacobian(self, bk):
+        u, w = self._vectors(bk)
+        nu = np.sqrt((u * u).sum(axis=1))[:, None]
+        nw = np.sqrt((w * w).sum(axis=1))[:, None]
+        uh, wh = u / nu, w / nw
+        c = (uh * wh).sum(axis=1)[:, None]
+        s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
+        Jv = bk.linear_jacobian(self.vertex)
+        gu = (wh - c * uh) / (nu * s)
+        gw = (uh - c * wh) / (nw * s)
+        # d(angle) = -(gu . du + gw . dw), du = J1 - Jv, dw = J2 - Jv
+        g = gu[:, :, None] * bk.linear_jacobian(self.p1) + gw[:, :, None] * bk.linear_jacobian(self.p2) \
+            - (gu + gw)[:, :, None] * Jv
+        return -g.sum(axis=1)
+
+
+def _cross(u, w):
+    """Row-wise cross product of (N, 3) arrays (faster than ``np.cross`` for small N)."""
+    out = np.empty_like(u)
+    out[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    out[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    out[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    return out
+
+
+def available_drivers(mech: Mechanism) -> list[str]:
+    """Names ``make_driver`` accepts for this mechanism."""
+    joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]
+    return [d.name for d in mech.drivers] + joints + list(FLEXION_NAMES)
+
+
+def make_driver(mech: Mechanism, name: str) -> Driver:
+    """The driver called ``name``: a ``<driver>`` of the file, a 1-DoF joint, or 'flexion'/'alpha'."""
+    if any(d.name == name for d in mech.drivers):
+        return PointAngleDriver(mech, name)
+    js = mech.pinocchio.joints.get(name)
+    if js is not None and js.nv == 1 and js.nq == 1:
+        return JointDriver(mech, name)
+    if name in FLEXION_NAMES:
+        return FlexionDriver(mech, name)
+    raise UnknownNameError("driver", name, available_drivers(mech))

@@ -1,0 +1,220 @@
+"""Evaluate a mechanism at a configuration: frame placements and frame Jacobians from Pinocchio.
+
+Everything closure residuals, drivers and probes need comes from one
+:class:`Kinematics` object after :meth:`Kinematics.update`. World = the root
+link's frame. Jacobians map a tangent vector ``dq`` (nv,) to world-aligned
+velocities (``pin.LOCAL_WORLD_ALIGNED``): for a point frame, the first three
+rows give the point's linear velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.mechanism import Mechanism
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Kinematics:
+    """Frame placements and Jacobians of one mechanism, with caching per update.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Its Pinocchio model is built on first use.
+    """
+
+    def __init__(self, mech: Mechanism):
+        self.mech = mech
+        self.pm = mech.pinocchio
+        self.model = self.pm.model
+        self.data = self.model.createData()
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.q = self.pm.neutral()
+        self._static = {name: self.pm.link_joint[self._link_of(name)] == 0 for name in self.pm.frame_ids}
+        self._zero = np.zeros((3, self.nv))
+        self._pos: dict[str, np.ndarray] = {}
+        self._jac: dict[str, np.ndarray] = {}
+        self._have_jac = False
+        self._fid = dict(self.pm.frame_ids)
+        self.stamp = 0  # incremented by every update: terms cache on it
+
+    def _link_of(self, frame: str) -> str:
+        for p in self.mech.points:
+            if p.name == frame:
+                return p.link
+        return frame
+
+    def frame_id(self, name: str) -> int:
+        fid = self._fid.get(name)
+        return fid if fid is not None else self.pm.frame_id(name)
+
+    def update(self, q: np.ndarray, jacobians: bool = True) -> Kinematics:
+        """Run forward kinematics (and the joint Jacobians when asked) at ``q`` (nq,)."""
+        self.q = q
+        self.stamp += 1
+        if jacobians:
+            pin.computeJointJacobians(self.model, self.data, q)
+            pin.updateFramePlacements(self.model, self.data)
+        else:
+            pin.framesForwardKinematics(self.model, self.data, q)
+        self._have_jac = jacobians
+        self._pos.clear()
+        self._jac.clear()
+        return self
+
+    # ------------------------------------------------------------------ frames
+    def position(self, name: str) -> np.ndarray:
+        """World position (3,) [m] of a point or link frame."""
+        p = self._pos.get(name)
+        if p is None:
+            p = self.data.oMf[self._fid[name]].translation.copy()
+            self._pos[name] = p
+        return p
+
+    def placement(self, name: str) -> np.ndarray:
+        """World pose (4, 4) of a point or link frame."""
+        return self.data.oMf[self.frame_id(name)].homogeneous
+
+    def point_jacobian(self, name: str) -> np.ndarray:
+        """(3, nv) linear velocity Jacobian of a frame's origin, world-aligned."""
+        J = self._jac.get(name)
+        if J is None:
+            if self._static[name]:
+                J = self._zero
+            else:
+                if not self._have_jac:
+                    raise RuntimeError("Kinematics.update(q, jacobians=True) must run before asking for Jacobians")
+                J = pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)[:3]
+            self._jac[name] = J
+        return J
+
+    def frame_jacobian(self, name: str) -> np.ndarray:
+        """(6, nv) world-aligned Jacobian (linear; angular) of a frame."""
+        if not self._have_jac:
+            raise RuntimeError("Kinematics.update(q, jacobians=True) must run before asking for Jacobians")
+        return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
+
+    def material_point_jacobian(self, link: str, x_world: np.ndarray) -> np.ndarray:
+        """(3, nv) velocity Jacobian of the point of ``link`` at world position ``x_world``."""
+        J = self.frame_jacobian(link)
+        r = x_world - self.data.oMf[self.frame_id(link)].translation
+        # v_x = v_o + w x r = v_o - [r]x w
+        Rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        return J[:3] - Rx @ J[3:]
+
+    # ------------------------------------------------------------------ the knee
+    def relative_pose(self, fixed: str | None = None, moving: str | None = None) -> np.ndarray:
+        """``T_fixed_moving`` (4, 4): the moving link's pose in the fixed link's frame."""
+        f = self.data.oMf[self.frame_id(fixed or self.mech.fixed_link)]
+        m = self.data.oMf[self.frame_id(moving or self.mech.moving_link)]
+        return (f.actInv(m)).homogeneous
+
+    def points_in(self, link: str, names) -> np.ndarray:
+        """(k, 3) positions of named frames expressed in ``link``'s frame [m]."""
+        M = self.data.oMf[self.frame_id(link)]
+        R, p = M.rotation, M.translation
+        return np.array([(self.position(n) - p) @ R for n in names])
+
+    def probe_length(self, name: str) -> float:
+        """Current length [m] of a length probe."""
+        pr = self.mech.probe(name)
+        return float(np.linalg.norm(self.position(pr.point1) - self.position(pr.point2)))
+
+
+class BatchKinematics:
+    """Frame positions, rotations and Jacobians at many configurations at once.
+
+    The solver's residual terms are written once, over batches: a single pose is
+    a batch of one. Pinocchio runs pose by pose; everything after it is numpy
+    over the batch.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    frames : iterable of str
+        Frames whose origin positions (N, 3) and linear Jacobians (N, 3, nv) are needed.
+    oriented : iterable of str
+        Frames whose rotations (N, 3, 3) and angular Jacobians (N, 3, nv) are needed too.
+    """
+
+    def __init__(self, mech: Mechanism, frames=(), oriented=()):
+        self.mech = mech
+        self.pm = mech.pinocchio
+        self.model = self.pm.model
+        self.data = self.model.createData()
+        self.nv = self.model.nv
+        names = list(dict.fromkeys(list(frames) + list(oriented)))
+        for n in names:
+            self.pm.frame_id(n)  # raises UnknownNameError
+        link_of = {p.name: p.link for p in mech.points}
+        self.index = {n: k for k, n in enumerate(names)}
+        self.fids = [self.pm.frame_ids[n] for n in names]
+        self.static = np.array([self.pm.link_joint[link_of.get(n, n)] == 0 for n in names], dtype=bool)
+        self.oriented = np.array([n in set(oriented) for n in names], dtype=bool)
+        # frames on the root link do not move: evaluate them once
+        pin.framesForwardKinematics(self.model, self.data, self.pm.neutral())
+        self._P0 = np.array([self.data.oMf[f].translation for f in self.fids]).reshape(len(names), 3)
+        self._R0 = np.array([self.data.oMf[f].rotation for f in self.fids]).reshape(len(names), 3, 3)
+        self._moving = [(k, f, bool(self.oriented[k])) for k, f in enumerate(self.fids) if not self.static[k]]
+        self.stamp = 0
+        self.Q = None
+
+    def update(self, Q: np.ndarray, jacobians: bool = True) -> BatchKinematics:
+        """Evaluate at configurations ``Q`` (N, nq)."""
+        Q = np.atleast_2d(Q)
+        N, F, nv = Q.shape[0], len(self.fids), self.nv
+        P = np.empty((N, F, 3))
+        P[:] = self._P0
+        R = np.empty((N, F, 3, 3))
+        R[:] = self._R0
+        J = np.zeros((N, F, 6, nv)) if jacobians else None
+        model, data, moving = self.model, self.data, self._moving
+        oMf = data.oMf
+        getJ = pin.getFrameJacobian
+        for i in range(N):
+            if jacobians:
+                pin.computeJointJacobians(model, data, Q[i])
+                pin.updateFramePlacements(model, data)
+            else:
+                pin.framesForwardKinematics(model, data, Q[i])
+            for k, f, rot in moving:
+                M = oMf[f]
+                P[i, k] = M.translation
+                if rot:
+                    R[i, k] = M.rotation
+                if jacobians:
+                    J[i, k] = getJ(model, data, f, _LWA)
+        self.Q, self.P, self.R, self.J = Q, P, R, J
+        self.stamp += 1
+        return self
+
+    def position(self, name: str) -> np.ndarray:
+        """(N, 3) world positions [m]."""
+        return self.P[:, self.index[name]]
+
+    def rotation(self, name: str) -> np.ndarray:
+        """(N, 3, 3) world rotations (frame must be 'oriented')."""
+        return self.R[:, self.index[name]]
+
+    def linear_jacobian(self, name: str) -> np.ndarray:
+        """(N, 3, nv) world-aligned linear Jacobian of the frame origin."""
+        return self.J[:, self.index[name], :3]
+
+    def angular_jacobian(self, name: str) -> np.ndarray:
+        """(N, 3, nv) world-aligned angular Jacobian of the frame."""
+        return self.J[:, self.index[name], 3:]
+
+    def material_point_jacobian(self, link: str, x_world: np.ndarray) -> np.ndarray:
+        """(N, 3, nv) velocity Jacobian of the points of ``link`` at world positions ``x_world`` (N, 3)."""
+        r = x_world - self.position(link)
+        Jw = self.angular_jacobian(link)
+        # v = v_o + w x r  ->  (w x r)_i = -(r x w)_i
+        cross = np.stack([
+            r[:, 2, None] * Jw[:, 1] - r[:, 1, None] * Jw[:, 2],
+            r[:, 0, None] * Jw[:, 2] - r[:, 2, None] * Jw[:, 0],
+            r[:, 1, None] * Jw[:, 0] - r[:, 0, None] * Jw[:, 1],
+        ], axis=1)
+        return self.linear_jacobian(link) + cross

@@ -1,0 +1,425 @@
+"""Read and write mechanisms as URDF with kneeopt closure elements.
+
+The standard part (links, joints, visuals) is read with yourdfpy; the elements
+URDF cannot say are read from one ``<kneeopt>`` element inside ``<robot>``, which
+other URDF tools ignore. Every element is validated here, at the boundary, and
+errors name the file, the line and the element. Values in the file are SI
+(metres, radians), as URDF expects. The format is documented in the README
+("Mechanism files").
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+
+from ..errors import ModelError
+from .mechanism import (
+    CLOSURE_KINDS,
+    JOINT_TYPES,
+    AngleDriver,
+    Closure,
+    Joint,
+    Link,
+    Mechanism,
+    Parameter,
+    Point,
+    Probe,
+)
+
+FORMAT_VERSION = "1"
+ORIGIN_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def _element_label(el) -> str:
+    name = el.get("name")
+    return f"<{el.tag} name='{name}'>" if name is not None else f"<{el.tag}>"
+
+
+class _Reader:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, message: str, el=None, parent=None):
+        label = None
+        if el is not None:
+            label = _element_label(el)
+            if parent is not None and parent is not el:
+                label = f"{_element_label(parent)} {label}"
+            line = getattr(el, "sourceline", None)
+            if line:
+                label = f"line {line}: {label}"
+        raise ModelError(message, source=self.source, element=label)
+
+    def floats(self, el, attr, n, default=None, parent=None):
+        raw = el.get(attr)
+        if raw is None:
+            if default is None:
+                self.fail(f"missing attribute '{attr}'", el, parent)
+            return tuple(default)
+        parts = raw.split()
+        try:
+            vals = tuple(float(s) for s in parts)
+        except ValueError:
+            self.fail(f"attribute {attr}='{raw}' is not {n} number(s)", el, parent)
+        if len(vals) != n:
+            self.fail(f"attribute {attr}='{raw}' must hold {n} number(s), has {len(vals)}", el, parent)
+        if not all(math.isfinite(v) for v in vals):
+            self.fail(f"attribute {attr}='{raw}' is not finite", el, parent)
+        return vals
+
+    def attr(self, el, name, parent=None):
+        v = el.get(name)
+        if v is None or not v.strip():
+            self.fail(f"missing attribute '{name}'", el, parent)
+        return v.strip()
+
+
+def _parse_xml(text: str, source: str):
+    try:
+        from lxml import etree as LET  # yourdfpy depends on lxml: line numbers for messages
+
+        parser = LET.XMLParser(remove_comments=True)
+        return LET.fromstring(text.encode("utf-8"), parser)
+    except ImportError:  # pragma: no cover
+        try:
+            return ET.fromstring(text)
+        except ET.ParseError as exc:
+            raise ModelError(f"not well-formed XML ({exc})", source=source) from None
+    except Exception as exc:  # lxml.etree.XMLSyntaxError
+        raise ModelError(f"not well-formed XML ({exc})", source=source) from None
+
+
+def load_mechanism(path) -> Mechanism:
+    """Load a mechanism from a URDF file with kneeopt elements.
+
+    Raises
+    ------
+    ModelError
+        Naming the file, line and element of the first problem found.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ModelError(f"cannot read file ({exc.strerror})", source=str(path)) from None
+    return parse_mechanism(text, source=str(path))
+
+
+def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
+    """Parse URDF text with kneeopt elements (see :func:`load_mechanism`)."""
+    rd = _Reader(source)
+    root = _parse_xml(text, source)
+    if root.tag != "robot":
+        rd.fail(f"root element is <{root.tag}>, expected <robot>", root)
+    name = root.get("name") or Path(source).stem
+
+    params: dict[str, Parameter] = {}
+
+    def add_param(pname, value, unit, el, description=""):
+        if pname in params:
+            rd.fail(f"parameter name '{pname}' is defined twice", el)
+        params[pname] = Parameter(pname, float(value), unit, description)
+        return pname
+
+    # ---------------------------------------------------------------- links
+    links: list[Link] = []
+    seen = set()
+    for el in root.findall("link"):
+        lname = rd.attr(el, "name")
+        if lname in seen:
+            rd.fail(f"link '{lname}' is defined twice", el)
+        seen.add(lname)
+        links.append(Link(lname, (_element_xml(el),)))
+    if not links:
+        rd.fail("no <link> elements", root)
+    link_names = [link.name for link in links]
+
+    # ---------------------------------------------------------------- joints
+    raw_joints = root.findall("joint")
+    joints: dict[str, Joint] = {}
+    joint_el = {}
+    for el in raw_joints:
+        jname = rd.attr(el, "name")
+        if jname in joints:
+            rd.fail(f"joint '{jname}' is defined twice", el)
+        jtype = rd.attr(el, "type")
+        if jtype not in JOINT_TYPES:
+            rd.fail(f"joint type '{jtype}' is not supported; valid: {', '.join(JOINT_TYPES)}", el)
+        pe, ce = el.find("parent"), el.find("child")
+        if pe is None or ce is None:
+            rd.fail("a joint needs <parent link=...> and <child link=...>", el)
+        parent, child = rd.attr(pe, "link", el), rd.attr(ce, "link", el)
+        for role, ln, sub in (("parent", parent, pe), ("child", child, ce)):
+            if ln not in link_names:
+                rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", sub, el)
+        oe = el.find("origin")
+        xyz = rpy = (0.0, 0.0, 0.0)
+        if oe is not None:
+            xyz = rd.floats(oe, "xyz", 3, (0, 0, 0), el)
+            rpy = rd.floats(oe, "rpy", 3, (0, 0, 0), el)
+        ae = el.find("axis")
+        if jtype in ("spherical", "floating", "fixed") and ae is not None:
+            rd.fail(f"a {jtype} joint has no axis; remove <axis>", ae, el)
+        axis = (1.0, 0.0, 0.0)
+        if ae is not None:
+            axis = rd.floats(ae, "xyz", 3, None, el)
+            nrm = float(np.linalg.norm(axis))
+            if nrm < 1e-12:
+                rd.fail("axis must not be zero", ae, el)
+            axis = tuple(float(a) / nrm for a in axis)
+        lower = upper = None
+        le = el.find("limit")
+        if le is not None and jtype in ("revolute", "prismatic"):
+            if le.get("lower") is not None:
+                lower = rd.floats(le, "lower", 1, None, el)[0]
+            if le.get("upper") is not None:
+                upper = rd.floats(le, "upper", 1, None, el)[0]
+            if lower is not None and upper is not None and lower > upper:
+                rd.fail(f"limit lower={lower} is above upper={upper}", le, el)
+        pivot = None
+        pv = el.find("pivot")
+        if pv is not None:
+            pivot = (rd.attr(pv, "parent_point", el), rd.attr(pv, "child_point", el))
+            if any(abs(v) > 0 for v in xyz):
+                rd.fail("a joint with <pivot> takes its centre from the parent point: origin xyz must be zero", oe, el)
+        # with a pivot the centre comes from the points: only the reference orientation is a parameter
+        origin_names = tuple(
+            None if (pivot and k in "xyz") else f"{jname}_origin_{k}" for k in ORIGIN_KEYS
+        )
+        for pname, v, k in zip(origin_names, xyz + rpy, ORIGIN_KEYS):
+            if pname is not None:
+                add_param(pname, v, "m" if k in "xyz" else "rad", el, f"origin {k} of joint {jname}")
+        joints[jname] = Joint(jname, jtype, parent, child, origin_names, axis, lower, upper, pivot)
+        joint_el[jname] = el
+
+    # tree checks
+    children = {}
+    for j in joints.values():
+        if j.child in children:
+            rd.fail(f"link '{j.child}' is the child of two joints ('{children[j.child]}' and '{j.name}')", joint_el[j.name])
+        children[j.child] = j.name
+    roots = [ln for ln in link_names if ln not in children]
+    if len(roots) != 1:
+        rd.fail(f"the links must form one tree with one root; roots found: {', '.join(roots) or 'none (a cycle)'}", root)
+    ordered: list[Joint] = []
+    frontier = [roots[0]]
+    while frontier:
+        ln = frontier.pop(0)
+        for j in joints.values():
+            if j.parent == ln:
+                ordered.append(j)
+                frontier.append(j.child)
+    if len(ordered) != len(joints):
+        rd.fail("the joints form a cycle; cut loops with <kneeopt> closures instead", root)
+    unreachable = set(link_names) - {roots[0]} - {j.child for j in ordered}
+    if unreachable:
+        rd.fail(f"links not connected to the tree: {', '.join(sorted(unreachable))}", root)
+
+    # ---------------------------------------------------------------- kneeopt elements
+    kn = root.findall("kneeopt")
+    if len(kn) > 1:
+        rd.fail("only one <kneeopt> element is allowed", kn[1])
+    kel = kn[0] if kn else None
+    points: list[Point] = []
+    closures: list[Closure] = []
+    probes: list[Probe] = []
+    drivers: list[AngleDriver] = []
+    fixed_link = roots[0]
+    moving_link = None
+    if kel is not None:
+        known = {"point", "closure", "probe", "driver"}
+        for child in kel:
+            if not isinstance(child.tag, str):
+                continue
+            if child.tag not in known:
+                rd.fail(f"unknown element <{child.tag}> in <kneeopt>; valid: {', '.join(sorted(known))}", child)
+        fixed_link = kel.get("fixed", fixed_link)
+        moving_link = kel.get("moving")
+        for role, ln in (("fixed", fixed_link), ("moving", moving_link)):
+            if ln is not None and ln not in link_names:
+                rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", kel)
+        point_names: set[str] = set()
+        for el in kel.findall("point"):
+            pname = rd.attr(el, "name")
+            if pname in point_names or pname in link_names:
+                rd.fail(f"point name '{pname}' is already used by a {'point' if pname in point_names else 'link'}", el)
+            point_names.add(pname)
+            ln = rd.attr(el, "link")
+            if ln not in link_names:
+                rd.fail(f"link '{ln}' does not exist; links: {', '.join(link_names)}", el)
+            xyz = rd.floats(el, "xyz", 3)
+            prefix = el.get("param", pname.lower())
+            pnames = tuple(add_param(f"{prefix}_{k}", v, "m", el, f"{k} of point {pname} in {ln}") for k, v in zip("xyz", xyz))
+            points.append(Point(pname, ln, pnames))
+
+        def need_point(el, attr):
+            pn = rd.attr(el, attr)
+            if pn not in point_names:
+                rd.fail(f"{attr}='{pn}' is not a point; points: {', '.join(sorted(point_names))}", el)
+            return pn
+
+        names_used: set[str] = set()
+        for el in kel.findall("closure"):
+            cname = rd.attr(el, "name")
+            if cname in names_used:
+                rd.fail(f"closure name '{cname}' is defined twice", el)
+            names_used.add(cname)
+            kind = rd.attr(el, "type")
+            if kind not in CLOSURE_KINDS:
+                rd.fail(f"closure type '{kind}' is not supported; valid: {', '.join(CLOSURE_KINDS)}", el)
+            if kind == "coincident":
+                closures.append(Closure(cname, kind, need_point(el, "point1"), need_point(el, "point2")))
+            elif kind == "distance":
+                p1, p2 = need_point(el, "point1"), need_point(el, "point2")
+                length = rd.floats(el, "length", 1)[0]
+                if length <= 0:
+                    rd.fail(f"length={length} must be positive", el)
+                lp = add_param(el.get("param", cname), length, "m", el, f"length of {cname}")
+                closures.append(Closure(cname, kind, p1, p2, length=lp))
+            else:
+                c, pp = need_point(el, "sphere"), need_point(el, "plane_point")
+                radius = rd.floats(el, "radius", 1)[0]
+                if radius <= 0:
+                    rd.fail(f"radius={radius} must be positive", el)
+                normal = np.array(rd.floats(el, "normal", 3))
+                if np.linalg.norm(normal) < 1e-12:
+                    rd.fail("normal must not be zero", el)
+                normal = tuple(float(v) for v in normal / np.linalg.norm(normal))
+                rp = add_param(el.get("radius_param", f"{cname}_radius"), radius, "m", el, f"sphere radius of {cname}")
+                closures.append(Closure(cname, kind, c, pp, radius=rp, normal=normal))
+        for el in kel.findall("probe"):
+            pname = rd.attr(el, "name")
+            if pname in names_used:
+                rd.fail(f"name '{pname}' is already used", el)
+            names_used.add(pname)
+            probes.append(Probe(pname, need_point(el, "point1"), need_point(el, "point2")))
+        for el in kel.findall("driver"):
+            dname = rd.attr(el, "name")
+            if dname in names_used or dname in joints:
+                rd.fail(f"name '{dname}' is already used", el)
+            names_used.add(dname)
+            dtype = el.get("type", "angle")
+            if dtype != "angle":
+                rd.fail(f"driver type '{dtype}' is not supported; valid: angle (joint coordinates and 'flexion' are built in)", el)
+            drivers.append(AngleDriver(dname, need_point(el, "vertex"), need_point(el, "point1"), need_point(el, "point2")))
+        for j in ordered:
+            if j.pivot:
+                pp, cp = j.pivot
+                for role, pn, ln in (("parent_point", pp, j.parent), ("child_point", cp, j.child)):
+                    if pn not in point_names:
+                        rd.fail(f"pivot {role}='{pn}' is not a point; points: {', '.join(sorted(point_names))}", joint_el[j.name])
+                    lk = next(p.link for p in points if p.name == pn)
+                    if lk != ln:
+                        rd.fail(f"pivot {role}='{pn}' is on link '{lk}', expected '{ln}'", joint_el[j.name])
+    else:
+        for j in ordered:
+            if j.pivot:
+                rd.fail("pivot points need a <kneeopt> element that defines them", joint_el[j.name])
+    if moving_link is None:
+        others = [ln for ln in link_names if ln != fixed_link]
+        if len(others) != 1:
+            rd.fail(f"say which link moves: <kneeopt fixed='...' moving='...'>; links: {', '.join(link_names)}", kel if kel is not None else root)
+        moving_link = others[0]
+    if fixed_link == moving_link:
+        rd.fail("fixed and moving links must differ", kel)
+
+    _check_with_yourdfpy(text, source)
+    mech = Mechanism(name, tuple(links), tuple(ordered), tuple(points), tuple(closures), tuple(probes), tuple(drivers),
+                     params, fixed_link, moving_link, source)
+    return mech
+
+
+def _element_xml(el) -> str:
+    """The XML text of one element, without its tail."""
+    try:
+        from lxml import etree as LET
+
+        copy = LET.fromstring(LET.tostring(el))
+        return LET.tostring(copy, encoding="unicode")
+    except (ImportError, TypeError):  # pragma: no cover
+        return ET.tostring(el, encoding="unicode").strip()
+
+
+def _check_with_yourdfpy(text: str, source: str):
+    """Parse the standard part with yourdfpy, so links and visuals are what URDF tools see."""
+    import yourdfpy
+
+    try:
+        yourdfpy.URDF.load(io.StringIO(text), build_scene_graph=False, load_meshes=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy raises many types
+        raise ModelError(f"yourdfpy could not read the standard URDF part ({type(exc).__name__}: {exc})", source=source) from None
+
+
+def load_urdf_visuals(mech: Mechanism):
+    """yourdfpy's view of the links (for the views): ``{link name: yourdfpy Link}``."""
+    import yourdfpy
+
+    u = yourdfpy.URDF.load(io.StringIO(mechanism_to_urdf(mech)), build_scene_graph=False, load_meshes=False)
+    return {link.name: link for link in u.robot.links}
+
+
+# -------------------------------------------------------------------- export
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v)) if v != 0 else "0"
+
+
+def mechanism_to_urdf(mech: Mechanism) -> str:
+    """The mechanism as URDF text with its closures; ``parse_mechanism`` of it gives the same mechanism."""
+    out = io.StringIO()
+    out.write('<?xml version="1.0"?>\n')
+    out.write(f'<robot name="{mech.name}">\n')
+    for link in mech.links:
+        xml = link.visuals[0] if link.visuals else f'<link name="{link.name}"/>'
+        out.write("  " + xml.strip() + "\n")
+    for j in mech.joints:
+        xyz, rpy = mech.joint_origin(j)
+        out.write(f'  <joint name="{j.name}" type="{j.type}">\n')
+        out.write(f'    <parent link="{j.parent}"/>\n    <child link="{j.child}"/>\n')
+        out.write(f'    <origin xyz="{" ".join(_fmt(v) for v in xyz)}" rpy="{" ".join(_fmt(v) for v in rpy)}"/>\n')
+        if j.type in ("revolute", "continuous", "prismatic"):
+            out.write(f'    <axis xyz="{" ".join(_fmt(v) for v in j.axis)}"/>\n')
+        if j.type in ("revolute", "prismatic") and (j.lower is not None or j.upper is not None):
+            attrs = []
+            if j.lower is not None:
+                attrs.append(f'lower="{_fmt(j.lower)}"')
+            if j.upper is not None:
+                attrs.append(f'upper="{_fmt(j.upper)}"')
+            out.write(f'    <limit {" ".join(attrs)} effort="0" velocity="0"/>\n')
+        if j.pivot:
+            out.write(f'    <pivot parent_point="{j.pivot[0]}" child_point="{j.pivot[1]}"/>\n')
+        out.write("  </joint>\n")
+    out.write(f'  <kneeopt version="{FORMAT_VERSION}" fixed="{mech.fixed_link}" moving="{mech.moving_link}">\n')
+    for p in mech.points:
+        xyz = mech.point_xyz(p.name)
+        prefix = p.params[0][:-2]
+        out.write(f'    <point name="{p.name}" link="{p.link}" xyz="{" ".join(_fmt(v) for v in xyz)}" param="{prefix}"/>\n')
+    for c in mech.closures:
+        if c.kind == "coincident":
+            out.write(f'    <closure name="{c.name}" type="coincident" point1="{c.point1}" point2="{c.point2}"/>\n')
+        elif c.kind == "distance":
+            out.write(f'    <closure name="{c.name}" type="distance" point1="{c.point1}" point2="{c.point2}" '
+                      f'length="{_fmt(mech.value(c.length))}" param="{c.length}"/>\n')
+        else:
+            out.write(f'    <closure name="{c.name}" type="sphere_plane" sphere="{c.point1}" plane_point="{c.point2}" '
+                      f'radius="{_fmt(mech.value(c.radius))}" radius_param="{c.radius}" '
+                      f'normal="{" ".join(_fmt(v) for v in c.normal)}"/>\n')
+    for p in mech.probes:
+        out.write(f'    <probe name="{p.name}" point1="{p.point1}" point2="{p.point2}"/>\n')
+    for d in mech.drivers:
+        out.write(f'    <driver name="{d.name}" type="angle" vertex="{d.vertex}" point1="{d.point1}" point2="{d.point2}"/>\n')
+    out.write("  </kneeopt>\n</robot>\n")
+    return out.getvalue()
+
+
+def save_mechanism(mech: Mechanism, path) -> Path:
+    """Write the mechanism as URDF (atomically)."""
+    from ..io.files import atomic_write_text
+
+    return atomic_write_text(path, mechanism_to_urdf(mech))
