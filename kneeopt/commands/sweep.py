@@ -1,0 +1,105 @@
+"""``kneeopt sweep``: the passive motion of a mechanism along a driver."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ..errors import DataError, UnknownNameError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="passive motion of a 1-DoF mechanism along a driver",
+        description="Solve the closures along a driver and write DIR/sweep.csv, sweep.json and sweep.png. "
+        "Driver values are in degrees (angles) or millimetres (prismatic joints).",
+    )
+    p.add_argument("urdf", help="mechanism file (URDF with kneeopt closures)")
+    p.add_argument("--driver", required=True, help="driver name: a <driver> of the file, a 1-DoF joint, or 'flexion'")
+    p.add_argument("--start", type=float, required=True, help="first driver value [deg or mm]")
+    p.add_argument("--stop", type=float, required=True, help="last driver value [deg or mm]")
+    p.add_argument("--step", type=float, required=True, help="driver step [deg or mm], > 0")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE",
+                   help="hold a 1-DoF joint at VALUE [deg or mm] (repeatable)")
+    p.add_argument("--no-figure", action="store_true", help="skip sweep.png")
+    p.set_defaults(func=run)
+
+
+def driver_values(start: float, stop: float, step: float) -> np.ndarray:
+    """Values from ``start`` to ``stop`` inclusive in steps of ``step`` (> 0), either direction."""
+    for name, v in (("--start", start), ("--stop", stop), ("--step", step)):
+        if not np.isfinite(v):
+            raise DataError(f"{name} must be a finite number, got {v}")
+    if step <= 0:
+        raise DataError(f"--step must be positive, got {step:g}")
+    n = int(np.floor(abs(stop - start) / step + 1e-9))
+    direction = 1.0 if stop >= start else -1.0
+    return start + direction * step * np.arange(n + 1)
+
+
+def parse_sets(items, mech) -> dict[str, float]:
+    """``NAME=VALUE`` pairs -> {joint: SI value} (degrees for rotations, mm for prismatic joints)."""
+    from ..units import from_display
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise DataError(f"--set expects JOINT=VALUE, got '{item}'")
+        name, raw = item.split("=", 1)
+        name = name.strip()
+        js = mech.pinocchio.joints.get(name)
+        if js is None or js.nq != 1:
+            raise UnknownNameError("joint for --set", name, [n for n, s in mech.pinocchio.joints.items() if s.nq == 1])
+        try:
+            value = float(raw)
+        except ValueError:
+            raise DataError(f"--set {name}: '{raw}' is not a number") from None
+        out[name] = from_display(value, "m" if js.type == "prismatic" else "rad")
+    return out
+
+
+def run(args) -> int:
+    from ..io.sweep import write_sweep
+    from ..kinematics.solver import ClosedLoopSolver
+    from ..kinematics.sweep import sweep
+    from ..model import load_mechanism
+    from ..units import display_unit, from_display, to_display
+
+    mech = load_mechanism(args.urdf)
+    hold = parse_sets(args.set, mech)
+    solver = ClosedLoopSolver(mech, args.driver, hold=hold)
+    unit = solver.driver.unit
+    values = np.array([from_display(v, unit) for v in driver_values(args.start, args.stop, args.step)])
+    for v in values:
+        solver.driver.check(v)
+    bar = None
+    if len(values) > 200:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(values), unit="pose", desc="sweep", file=sys.stderr, disable=None)
+    t0 = time.perf_counter()
+    try:
+        result = sweep(mech, args.driver, values, hold=hold, solver=solver,
+                       progress=None if bar is None else bar.update)
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.perf_counter() - t0
+    du = display_unit(unit)
+    hold_display = {k: to_display(v, "m" if mech.pinocchio.joints[k].type == "prismatic" else "rad")
+                    for k, v in hold.items()}
+    write_sweep(result, args.out, elapsed_s=elapsed, hold_display=hold_display, figure=not args.no_figure)
+    iv = ", ".join(f"[{to_display(a, unit):.2f}, {to_display(b, unit):.2f}]" for a, b in result.intervals)
+    print(f"{mech.name}: {int(result.feasible.sum())}/{len(values)} poses solved along {args.driver} "
+          f"in {elapsed:.3f} s; feasible {args.driver} interval(s) {iv} {du}; "
+          f"largest closure residual {result.residual.max() * 1e3:.2e} mm")
+    bad = result.infeasible_values
+    if bad.size:
+        shown = ", ".join(f"{to_display(v, unit):g}" for v in bad[:10]) + (" ..." if bad.size > 10 else "")
+        print(f"no real solution at {bad.size} value(s) of {args.driver} [{du}]: {shown}", file=sys.stderr)
+    print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_figure else ", sweep.png"))
+    return 0

@@ -1,0 +1,64 @@
+"""Sweep result files: ``sweep.csv``, ``sweep.json`` (mm and degrees)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..units import display_unit, to_display
+from .files import atomic_write_json, atomic_write_text
+
+
+def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = None) -> dict:
+    """The content of ``sweep.json``."""
+    unit = result.driver_unit
+    du = display_unit(unit)
+    summary = {
+        "model": result.mech.name,
+        "source": result.mech.source,
+        "fixed_link": result.mech.fixed_link,
+        "moving_link": result.mech.moving_link,
+        "driver": result.driver,
+        "driver_unit": du,
+        f"feasible_intervals_{du}": [[to_display(a, unit), to_display(b, unit)] for a, b in result.intervals],
+        "interval_resolution": f"0.01 {du}",
+        "samples_requested": int(result.requested.size),
+        "samples_solved": int(result.feasible.sum()),
+        f"infeasible_values_{du}": [to_display(v, unit) for v in result.infeasible_values],
+        "max_closure_residual_mm": float(np.max(result.residual) * 1e3),
+        "newton_iterations": int(np.sum(result.iterations)),
+        "held_joints": {k: v for k, v in (hold or {}).items()},
+    }
+    if elapsed_s is not None:
+        summary["solve_time_s"] = elapsed_s
+    return summary
+
+
+def write_sweep(result, out_dir, *, elapsed_s: float | None = None, hold_display: dict | None = None,
+                figure: bool = True) -> dict[str, Path]:
+    """Write ``sweep.csv``, ``sweep.json`` and (optionally) ``sweep.png`` into ``out_dir``.
+
+    Each file is written atomically; the figure is drawn before any file is written, so an
+    error leaves no partial set.
+    """
+    out = Path(out_dir)
+    cols = result.columns()
+    extra = {k: v for k, v in cols.items() if k not in ("alpha_deg", "beta_deg", "gamma_deg", "px_mm", "py_mm", "pz_mm")
+             and not k.startswith("driver_")}
+    csv_text = result.motion.to_csv_text(extra_columns=extra)
+    summary = sweep_summary(result, elapsed_s, hold_display)
+    fig = None
+    if figure:
+        from ..viz.figures import plot_grood_suntay
+
+        fig = plot_grood_suntay({result.mech.name: result.motion},
+                                title=f"{result.mech.name}: passive motion along {result.driver}")
+    paths = {"csv": atomic_write_text(out / "sweep.csv", csv_text),
+             "json": atomic_write_json(out / "sweep.json", summary)}
+    if fig is not None:
+        from ..viz.figures import save
+
+        save(fig, out / "sweep.png")
+        paths["png"] = out / "sweep.png"
+    return paths

@@ -1,0 +1,131 @@
+"""The passive motion of a one-degree-of-freedom mechanism along a driver: a sweep.
+
+:func:`sweep` runs the closed-loop solver along driver values and collects what a
+person wants to read: the relative motion ``T_fixed_moving`` (a :class:`Motion`),
+Grood-Suntay angles and translations, named points of the moving body in the
+fixed body's frame, length probes, every pose's closure residual, and the
+feasible interval(s) of the driver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InfeasiblePoseError
+from ..model.mechanism import Mechanism
+from ..motion import Motion
+from ..units import display_unit, to_display
+from .solver import ClosedLoopSolver, PathResult
+from .state import Kinematics
+
+
+@dataclass
+class SweepResult:
+    """A solved sweep; arrays run over the feasible samples only.
+
+    Attributes
+    ----------
+    mech : Mechanism
+    driver : str
+    driver_unit : {'rad', 'm'}
+    requested : (n,) array
+        Every driver value asked for [SI].
+    feasible : (n,) bool array
+        Which of them had a real solution on the tracked branch.
+    motion : Motion
+        ``T_fixed_moving`` at the feasible values, with the driver values.
+    q : (k, nq) array
+    residual : (k,) array
+        Largest closure residual [m] per pose.
+    iterations : (k,) int array
+    points : dict[str, (k, 3) array]
+        Named points of the moving link in the fixed link's frame [m].
+    probes : dict[str, (k,) array]
+        Lengths of the length probes [m].
+    intervals : list of [lo, hi]
+        Feasible intervals of the driver [SI].
+    """
+
+    mech: Mechanism
+    driver: str
+    driver_unit: str
+    requested: np.ndarray
+    feasible: np.ndarray
+    motion: Motion
+    q: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    points: dict = field(default_factory=dict)
+    probes: dict = field(default_factory=dict)
+    intervals: list = field(default_factory=list)
+    path: PathResult | None = None
+
+    @property
+    def infeasible_values(self) -> np.ndarray:
+        return self.requested[~self.feasible]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The ``sweep.csv`` columns in order, in mm and degrees."""
+        gs = self.motion.grood_suntay()
+        unit = display_unit(self.driver_unit)
+        cols = {f"driver_{unit}": np.array([to_display(v, self.driver_unit) for v in self.motion.driver])}
+        for k, name in enumerate(("alpha_deg", "beta_deg", "gamma_deg")):
+            cols[name] = np.degrees(gs[:, k])
+        for k, name in enumerate(("px_mm", "py_mm", "pz_mm")):
+            cols[name] = gs[:, 3 + k] * 1e3
+        cols["closure_residual_mm"] = self.residual * 1e3
+        for name, xyz in self.points.items():
+            for k, ax in enumerate("xyz"):
+                cols[f"{name}_{ax}_mm"] = xyz[:, k] * 1e3
+        for name, length in self.probes.items():
+            cols[f"{name}_length_mm"] = length * 1e3
+        return cols
+
+
+def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_start=None,
+          find_intervals: bool = True, progress=None, solver: ClosedLoopSolver | None = None) -> SweepResult:
+    """Solve the mechanism along ``values`` [SI] of ``driver``.
+
+    Raises
+    ------
+    UnknownNameError
+        Unknown driver or held joint (the message lists the valid names).
+    DriverRangeError
+        A value outside the driver's range.
+    InfeasiblePoseError
+        No value of the sweep has a real solution.
+    """
+    solver = solver or ClosedLoopSolver(mech, driver, hold=hold)
+    values = np.asarray(values, dtype=float).reshape(-1)
+    path = solver.track(values, q_start, find_intervals=find_intervals, progress=progress)
+    ok = path.feasible
+    if not ok.any():
+        d = solver.driver
+        lo, hi = to_display(values.min(), d.unit), to_display(values.max(), d.unit)
+        raise InfeasiblePoseError(
+            f"{mech.source or mech.name}: no real solution for driver '{driver}' anywhere in "
+            f"[{lo:g}, {hi:g}] {display_unit(d.unit)}"
+        )
+    sols = [s for s in path.solutions if s is not None]
+    Q = np.array([s.q for s in sols])
+    kin = Kinematics(mech)
+    poses = np.empty((len(sols), 4, 4))
+    moving_points = [p.name for p in mech.points_on(mech.moving_link)]
+    points = {n: np.empty((len(sols), 3)) for n in moving_points}
+    probes = {p.name: np.empty(len(sols)) for p in mech.probes}
+    for i, q in enumerate(Q):
+        kin.update(q, jacobians=False)
+        poses[i] = kin.relative_pose()
+        if moving_points:
+            P = kin.points_in(mech.fixed_link, moving_points)
+            for k, n in enumerate(moving_points):
+                points[n][i] = P[k]
+        for n in probes:
+            probes[n][i] = kin.probe_length(n)
+    motion = Motion(poses, np.array([s.driver_value for s in sols]), driver, solver.driver.unit,
+                    mech.fixed_link, mech.moving_link)
+    return SweepResult(mech, driver, solver.driver.unit, values, ok, motion, Q,
+                       np.array([s.residual for s in sols]), np.array([s.iterations for s in sols]),
+                       points, probes, [list(iv) for iv in path.intervals], path)
