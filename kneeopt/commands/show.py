@@ -1,0 +1,73 @@
+"""``kneeopt show``: a mechanism in meshcat, still or animated along a motion."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "show",
+        help="the mechanism in meshcat (a live server, or one self-contained HTML file)",
+        description="Draw the mechanism in meshcat: bodies, named points, links, ligaments coloured by length "
+        "change, the fixed and moving frames. With --motion, animate it along the motion (a kneeopt sweep CSV "
+        "or any motion CSV). Without --html, serve it on meshcat's embedded server and print the URL.",
+    )
+    p.add_argument("urdf", help="mechanism file (URDF with kneeopt closures)")
+    p.add_argument("--motion", metavar="FILE", help="motion CSV to animate (poses T_fixed_moving, driver column)")
+    p.add_argument("--target", metavar="FILE", help="motion CSV of target poses, drawn as ghost frames")
+    p.add_argument("--html", metavar="OUT.html", help="write one self-contained HTML file instead of serving")
+    p.add_argument("--no-solve", action="store_true",
+                   help="place the moving body by the motion's poses instead of solving along its driver")
+    p.add_argument("--screw-axes", action="store_true",
+                   help="with --motion: screw axes between successive poses, the joint centre and the hodograph")
+    p.add_argument("--paths", action="store_true", help="with --motion: paths of the moving body's points")
+    p.add_argument("--workspace", action="store_true", help="with --motion: the frames of every pose")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument("--zmq-url", help="an existing meshcat server's zmq URL (default: start one)")
+    p.add_argument("--no-wait", action="store_true", help="with the server: return at once instead of waiting")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from dataclasses import replace
+
+    from ..errors import DataError
+    from ..model import load_mechanism
+    from ..motion import Motion
+    from ..viz.screw import successive_screw_axes
+    from ..viz.viewer import Style, Viewer
+
+    mech = load_mechanism(args.urdf)
+    motion = Motion.from_csv(args.motion) if args.motion else None
+    target = Motion.from_csv(args.target) if args.target else None
+    if motion is None and (args.screw_axes or args.paths or args.workspace or target is not None):
+        raise DataError("--screw-axes, --paths, --workspace and --target need --motion FILE")
+    if not args.fps > 0:
+        raise DataError(f"--fps must be positive, got {args.fps:g}")
+    viewer = Viewer(mech, motion=motion, target=target, solve=not args.no_solve, style=replace(Style(), fps=args.fps))
+    if args.paths:
+        viewer.add_points_paths()
+    if args.workspace:
+        viewer.add_workspace_frames(motion)
+    if args.screw_axes:
+        axes = successive_screw_axes(viewer.placements.reached)
+        viewer.add_screw_axes(axes.points, axes.directions, axes.angles, axes.centre)
+        print(f"joint centre from {axes.count} screw axes: "
+              f"({', '.join(f'{v * 1e3:.3f}' for v in axes.centre)}) mm in the {mech.fixed_link} frame, "
+              f"rms distance to the axes {axes.centre_rms * 1e3:.3f} mm")
+    for note in viewer.notes:
+        print(note)
+    if args.html:
+        path = viewer.save_html(args.html)
+        print(f"wrote {path}")
+        return 0
+    url = viewer.serve(zmq_url=args.zmq_url)
+    print(f"meshcat: {url}")
+    sys.stdout.flush()
+    if not args.no_wait:
+        print("serving; press Ctrl-C to stop")
+        while True:  # pragma: no cover - interactive
+            time.sleep(3600)
+    return 0
