@@ -80,3 +80,306 @@ def plot_grood_suntay(curves: dict, path=None, title: str | None = None):
 def _monotonic_like(x) -> bool:
     d = np.diff(x)
     return bool(np.all(d >= 0) or np.all(d <= 0))
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _x_axis(x, x_label):
+    """(values, label) of the abscissa: ``x`` [rad] shown in degrees, or sample numbers."""
+    if x is None:
+        return None, "sample"
+    return np.asarray(x, dtype=float).reshape(-1) / DEG, x_label
+
+
+def _grid_of(n: int):
+    cols = 1 if n == 1 else 2
+    rows = int(np.ceil(n / cols))
+    return rows, cols
+
+
+def _finish(fig, path, title):
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        save(fig, path)
+    return fig
+
+
+def _poses(m) -> np.ndarray:
+    T = np.asarray(getattr(m, "poses", m), dtype=float)
+    if T.ndim == 2:
+        T = T[None]
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        from ..errors import DataError
+
+        raise DataError(f"poses must have shape (n, 4, 4), got {T.shape}")
+    return T
+
+
+# --------------------------------------------------------------------------- ligaments (seed 001 Fig. 6.17, 6.18)
+
+
+def plot_ligament_lengths(x, lengths: dict, prescribed: dict | None = None, path=None, title: str | None = None,
+                          x_label: str = r"flexion $\alpha$ [deg]"):
+    """Ligament lengths against the prescribed curves, one panel per ligament (seed 001 Fig. 6.17).
+
+    Parameters
+    ----------
+    x : (n,) array [rad] or None
+        Abscissa (usually flexion); None for sample numbers.
+    lengths : dict[str, (n,) array]
+        Obtained lengths [m] (e.g. by inverse position analysis).
+    prescribed : dict[str, (n,) array], optional
+        Prescribed lengths [m] at the same abscissa.
+    """
+    plt = _plt()
+    names = list(lengths)
+    if not names:
+        from ..errors import DataError
+
+        raise DataError("plot_ligament_lengths: no ligament lengths given")
+    rows, cols = _grid_of(len(names))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False)
+    xs, xl = _x_axis(x, x_label)
+    for k, name in enumerate(names):
+        ax = axes.flat[k]
+        L = np.asarray(lengths[name], dtype=float) / MM
+        xx = np.arange(len(L)) if xs is None else xs
+        if prescribed and name in prescribed:
+            ax.plot(xx, np.asarray(prescribed[name], dtype=float) / MM, "k--", lw=1.5, label="prescribed")
+        ax.plot(xx, L, "-", color="C0", marker="o" if len(L) < 30 else None, ms=3, label="obtained")
+        ax.set_title(f"({chr(ord('a') + k)}) {name}")
+        ax.set_xlabel(xl)
+        ax.set_ylabel("length [mm]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_visible(False)
+    return _finish(fig, path, title)
+
+
+def plot_ligament_errors(x, lengths: dict, prescribed: dict, path=None, title: str | None = None,
+                         x_label: str = r"flexion $\alpha$ [deg]"):
+    """Obtained minus prescribed ligament length [mm], one panel per ligament (seed 001 Fig. 6.18).
+
+    Parameters are those of :func:`plot_ligament_lengths`; every name of ``lengths`` must be in
+    ``prescribed``. Each panel's title gives the rms and largest absolute error.
+    """
+    from ..errors import DataError
+
+    missing = [n for n in lengths if n not in prescribed]
+    if missing or not lengths:
+        raise DataError(f"plot_ligament_errors: no prescribed curve for {', '.join(missing) or 'any ligament'}; "
+                        f"prescribed: {', '.join(prescribed) or '(none)'}")
+    plt = _plt()
+    names = list(lengths)
+    rows, cols = _grid_of(len(names))
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.2 * rows), squeeze=False)
+    xs, xl = _x_axis(x, x_label)
+    for k, name in enumerate(names):
+        ax = axes.flat[k]
+        e = (np.asarray(lengths[name], dtype=float) - np.asarray(prescribed[name], dtype=float)) / MM
+        xx = np.arange(len(e)) if xs is None else xs
+        ax.axhline(0.0, color="0.5", lw=0.8)
+        ax.plot(xx, e, "-", color="C3", marker="o" if len(e) < 30 else None, ms=3)
+        ax.set_title(f"({chr(ord('a') + k)}) {name}: rms {np.sqrt(np.mean(e * e)):.3g} mm, "
+                     f"max {np.abs(e).max():.3g} mm", fontsize=9)
+        ax.set_xlabel(xl)
+        ax.set_ylabel("length error [mm]")
+        ax.grid(True, alpha=0.3)
+    for ax in list(axes.flat)[len(names):]:
+        ax.set_visible(False)
+    return _finish(fig, path, title)
+
+
+# --------------------------------------------------------------------------- closest poses (seed 001 Fig. 6.10, 6.11)
+
+
+def pose_errors(goal, reached) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pose errors between goal and reached poses (n, 4, 4) or Motions.
+
+    Returns
+    -------
+    axis_angles : (n, 3) [rad]
+        Angle between each axis (x, y, z) of the reached pose and the same axis of the goal pose.
+    distance : (n,) [m]
+        Distance between the two origins.
+    """
+    G, R = _poses(goal), _poses(reached)
+    if G.shape != R.shape:
+        from ..errors import DataError
+
+        raise DataError(f"goal has {len(G)} poses, reached {len(R)}")
+    cos = np.clip(np.einsum("nik,nik->nk", G[:, :3, :3], R[:, :3, :3]), -1.0, 1.0)
+    return np.arccos(cos), np.linalg.norm(G[:, :3, 3] - R[:, :3, 3], axis=1)
+
+
+def plot_pose_errors(goal, reached, x=None, path=None, title: str | None = None,
+                     x_label: str = r"flexion $\alpha$ [deg]"):
+    """Closest-pose errors: axis angles [deg] (seed 001 Fig. 6.10) and origin distance [mm] (Fig. 6.11).
+
+    Parameters
+    ----------
+    goal, reached : Motion or (n, 4, 4) array
+        Goal poses and the poses the mechanism reaches.
+    x : (n,) array [rad], optional
+        Abscissa; default the pose number.
+    """
+    plt = _plt()
+    ang, dist = pose_errors(goal, reached)
+    xs, xl = _x_axis(x, x_label)
+    xx = np.arange(1, len(dist) + 1) if xs is None else xs
+    if xs is None:
+        xl = "pose"
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    marker = "o" if len(dist) < 40 else None
+    for k, (axis, colour) in enumerate(zip("xyz", ("C3", "C2", "C0"))):
+        a1.plot(xx, ang[:, k] / DEG, "-", color=colour, marker=marker, ms=4, label=f"${axis}$ axis")
+    a1.set_ylabel("orientation error [deg]")
+    a1.set_title("angle between the axes of reached and goal pose", fontsize=9)
+    a1.legend(fontsize=8)
+    a2.plot(xx, dist / MM, "-", color="k", marker=marker, ms=4)
+    a2.set_ylabel("position error [mm]")
+    a2.set_title("distance between the origins of reached and goal pose", fontsize=9)
+    for ax in (a1, a2):
+        ax.set_xlabel(xl)
+        ax.grid(True, alpha=0.3)
+        ax.set_ylim(bottom=0.0)
+    return _finish(fig, path, title)
+
+
+# --------------------------------------------------------------------------- screw axes (seed 000 Fig. 4a)
+
+
+def _equal_3d(ax, P):
+    P = np.asarray(P, dtype=float).reshape(-1, 3)
+    P = P[np.isfinite(P).all(axis=1)]
+    if not len(P):
+        return
+    c = 0.5 * (P.min(axis=0) + P.max(axis=0))
+    r = 0.5 * max(float(np.ptp(P, axis=0).max()), 1e-9)
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    try:
+        ax.set_box_aspect((1, 1, 1))
+    except AttributeError:  # pragma: no cover - old matplotlib
+        pass
+
+
+def plot_screw_axes(points, directions, angles, centre=None, paths: dict | None = None, path=None,
+                    title: str | None = None, frame: str = "tibia"):
+    """Screw axes with the hodograph and the paths of points (seed 000 Fig. 4a), in the fixed frame.
+
+    Left: the axes (lines through ``points`` (k, 3) [m] along unit ``directions`` (k, 3)), the
+    joint ``centre`` (3,) [m] and ``paths`` (name -> (n, 3) [m], e.g. B1 and B2). Right: the
+    hodograph, the curve of the ends of ``direction * angle`` (``angles`` (k,) [rad]), in degrees.
+    """
+    plt = _plt()
+    P = np.asarray(points, dtype=float).reshape(-1, 3) / MM
+    S = np.asarray(directions, dtype=float).reshape(-1, 3)
+    A = np.asarray(angles, dtype=float).reshape(-1)
+    if not (len(P) == len(S) == len(A)) or len(A) == 0:
+        from ..errors import DataError
+
+        raise DataError(f"plot_screw_axes: {len(P)} points, {len(S)} directions and {len(A)} angles; "
+                        "need the same positive number of each")
+    fig = plt.figure(figsize=(11, 5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    extent = [P]
+    paths = paths or {}
+    for k, (name, X) in enumerate(paths.items()):
+        X = np.asarray(X, dtype=float).reshape(-1, 3) / MM
+        extent.append(X)
+        ax.plot(X[:, 0], X[:, 1], X[:, 2], "-", color=f"C{k % 10}", lw=2, label=f"path of {name}")
+        ax.scatter(*X[0], color=f"C{k % 10}", s=12)
+    c = None if centre is None else np.asarray(centre, dtype=float) / MM
+    span = max(float(np.ptp(np.concatenate(extent), axis=0).max()), 1.0)
+    half = 0.6 * span
+    for i, (p, s) in enumerate(zip(P, S)):
+        base = p if c is None else p + np.dot(c - p, s) * s
+        seg = np.array([base - half * s, base + half * s])
+        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], "-", color="purple", lw=0.7, alpha=0.6,
+                label="screw axes" if i == 0 else None)
+    if c is not None and np.all(np.isfinite(c)):
+        ax.scatter(*c, color="gold", edgecolor="k", s=60, depthshade=False, label="joint centre", zorder=5)
+        extent.append(c[None])
+    _equal_3d(ax, np.concatenate(extent))
+    ax.set_xlabel(f"$x_{{{frame}}}$ [mm]")
+    ax.set_ylabel(f"$y_{{{frame}}}$ [mm]")
+    ax.set_zlabel(f"$z_{{{frame}}}$ [mm]")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title("screw axes and paths of points", fontsize=9)
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    H = S * (A / DEG)[:, None]
+    ax2.plot(H[:, 0], H[:, 1], H[:, 2], "-o", color="C1", ms=2.5, label="hodograph")
+    ax2.plot([0, H[0, 0]], [0, H[0, 1]], [0, H[0, 2]], "-", color="0.4", lw=0.8)
+    ax2.scatter(0, 0, 0, color="k", s=10)
+    _equal_3d(ax2, np.concatenate([H, np.zeros((1, 3))]))
+    for setter, axis in ((ax2.set_xlabel, "x"), (ax2.set_ylabel, "y"), (ax2.set_zlabel, "z")):
+        setter(rf"$\theta s_{axis}$ [deg]")
+    ax2.set_title("hodograph: axis direction times rotation angle", fontsize=9)
+    return _finish(fig, path, title)
+
+
+# --------------------------------------------------------------------------- workspace (seed 001 Fig. 5.7)
+
+
+def plot_workspace_frames(motion, path=None, title: str | None = None, every: int = 1,
+                          axis_length: float | None = None):
+    """The frames of a motion's poses ``T_fixed_moving`` in the fixed frame (seed 001 Fig. 5.7).
+
+    Each pose is drawn as its three axes (x red, y green, z blue) at its origin; the origins'
+    path is drawn in grey. ``axis_length`` [m] defaults to a tenth of the workspace size.
+    """
+    plt = _plt()
+    T = _poses(motion)[:: max(1, int(every))]
+    org = T[:, :3, 3] / MM
+    span = max(float(np.ptp(org, axis=0).max()), 1.0)
+    L = (axis_length / MM) if axis_length else 0.12 * span
+    fig = plt.figure(figsize=(6.5, 6))
+    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    ax.plot(org[:, 0], org[:, 1], org[:, 2], "-", color="0.5", lw=0.8)
+    for k, colour in enumerate(("r", "g", "b")):
+        E = org + L * T[:, :3, k]
+        segs = np.stack([org, E], axis=1)
+        for i, seg in enumerate(segs):
+            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], "-", color=colour, lw=1.0,
+                    label=f"${'xyz'[k]}$ axis" if i == 0 else None)
+    _equal_3d(ax, np.concatenate([org, org + L, org - L]))
+    fixed = getattr(motion, "fixed_frame", "fixed")
+    moving = getattr(motion, "moving_frame", "moving")
+    ax.set_xlabel(f"$x_{{{fixed}}}$ [mm]")
+    ax.set_ylabel(f"$y_{{{fixed}}}$ [mm]")
+    ax.set_zlabel(f"$z_{{{fixed}}}$ [mm]")
+    ax.legend(fontsize=8)
+    ax.set_title(f"work-space of {moving} relative to {fixed}: {len(T)} poses", fontsize=9)
+    return _finish(fig, path, title)
+
+
+# --------------------------------------------------------------------------- motion tasks (seed 001 chapter 5)
+
+
+def plot_motion_components(motion, path=None, title: str | None = None):
+    """The six Grood-Suntay components of a motion against time (or sample): a motion task at a glance.
+
+    Angles alpha, beta, gamma [deg] on the left, translations px, py, pz [mm] on the right.
+    """
+    plt = _plt()
+    gs = motion.grood_suntay()
+    t = motion.time if getattr(motion, "time", None) is not None else np.arange(len(gs))
+    xl = "time [s]" if getattr(motion, "time", None) is not None else "sample"
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    for k, name in enumerate((r"$\alpha$ flexion", r"$\beta$ adduction", r"$\gamma$ internal rotation")):
+        a1.plot(t, gs[:, k] / DEG, label=name)
+    for k, name in enumerate(("$p_x$", "$p_y$", "$p_z$")):
+        a2.plot(t, gs[:, 3 + k] / MM, label=name)
+    a1.set_ylabel("angle [deg]")
+    a2.set_ylabel("translation [mm]")
+    for ax in (a1, a2):
+        ax.set_xlabel(xl)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    return _finish(fig, path, title)

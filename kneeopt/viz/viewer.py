@@ -308,13 +308,19 @@ class Viewer:
 
         return MPath(tuple(p for p in path.split("/") if p))
 
-    def set_object(self, path: str, geometry, material=None):
+    def set_object(self, path: str, geometry, material=None, render_order: int | None = None):
         from meshcat.commands import SetObject
 
         if isinstance(geometry, _Sprite):
             self._send(_SetObjectData(geometry.lower(), self._path(path)))
             return
-        self._send(SetObject(geometry, material, self._path(path)))
+        cmd = SetObject(geometry, material, self._path(path))
+        if render_order is not None:  # drawn after the translucent bones, over them
+            data = cmd.object.lower()
+            data["object"]["renderOrder"] = int(render_order)
+            self._send(_SetObjectData(data, self._path(path)))
+            return
+        self._send(cmd)
 
     def set_transform(self, path: str, T: np.ndarray):
         from meshcat.commands import SetTransform
@@ -326,12 +332,13 @@ class Viewer:
 
         self._send(SetProperty(key, value, self._path(path)))
 
-    def _material(self, colour: int, opacity: float = 1.0, lit: bool = True):
+    def _material(self, colour: int, opacity: float = 1.0, lit: bool = True, **kw):
         import meshcat.geometry as g
 
         cls = g.MeshPhongMaterial if lit else g.MeshBasicMaterial
-        kw = {"shininess": 40} if lit else {}
-        return cls(color=colour, opacity=opacity, transparent=opacity < 1.0, **kw)
+        if lit:
+            kw.setdefault("shininess", 40)
+        return cls(color=colour, opacity=opacity, transparent=kw.pop("transparent", opacity < 1.0), **kw)
 
     def _animate(self, path: str, matrices: np.ndarray):
         """Set frame 0 now and record the per-frame transforms for the animation."""
@@ -360,7 +367,8 @@ class Viewer:
                 self._draw_bone(base, link.name, st.fixed_bone if role == "fixed" else st.moving_bone)
             for p in on:
                 xyz = mech.point_xyz(p.name)
-                self.set_object(f"{base}/points/{p.name}", g.Sphere(st.point_radius * s), self._material(colour, lit=False))
+                self.set_object(f"{base}/points/{p.name}", g.Sphere(st.point_radius * s),
+                                self._material(colour, lit=False, transparent=True), render_order=10)
                 self.set_transform(f"{base}/points/{p.name}", _translate(xyz))
                 png, aspect = _label_png(p.name)
                 h = st.label_height * s
@@ -442,7 +450,8 @@ class Viewer:
         else:
             radii, R = np.zeros(3), np.eye(3)
         radii = np.maximum(1.25 * radii + 2.0 * self.style.point_radius * self._size, 0.06 * self._size)
-        self.set_object(f"{base}/bone", g.Ellipsoid(radii), self._material(colour, self.style.bone_opacity))
+        self.set_object(f"{base}/bone", g.Ellipsoid(radii),
+                        self._material(colour, self.style.bone_opacity, depthWrite=False))
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, c
         self.set_transform(f"{base}/bone", T)
@@ -554,11 +563,11 @@ class Viewer:
                                                                           g.LineBasicMaterial(color=colour)))
 
     # ------------------------------------------------------------------ camera, grid, animation
-    def _finish(self, recorder: SceneRecorder | None = None):
+    def _finish(self):
         """Camera, grid and animation: written last, so they cover everything added."""
+        import meshcat.geometry as g
         from meshcat.animation import Animation, AnimationFrameVisualizer
         from meshcat.commands import SetAnimation
-        import meshcat.geometry as g
 
         P = np.concatenate([e.reshape(-1, 3) for e in self._extent])
         lo, hi = P.min(axis=0), P.max(axis=0)
