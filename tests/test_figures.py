@@ -1,0 +1,114 @@
+"""Every figure function draws from data (the spherical knee's sweep) and writes a non-empty PNG and SVG."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kneeopt.kinematics.spatial import inverse_pose
+from kneeopt.kinematics.sweep import sweep
+from kneeopt.model import load_mechanism
+from kneeopt.units import DEG, MM
+from kneeopt.viz import figures
+from kneeopt.viz.screw import successive_screw_axes
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def knee_sweep():
+    mech = load_mechanism(ROOT / "urdf" / "ciszkiewicz2014_spherical.urdf")
+    return sweep(mech, "delta", np.linspace(50, 80, 16) * DEG, find_intervals=False)
+
+
+def _assert_drawn(fig, tmp_path, name, min_lines=1):
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if len(np.asarray(ln.get_xdata())) > 0]
+    assert len(lines) >= min_lines
+    for ax in fig.axes:
+        if ax.get_visible() and ax.get_lines():
+            assert ax.get_xlabel() and ax.get_ylabel()  # labelled, with units
+            assert "[" in ax.get_xlabel() or ax.get_xlabel() in ("sample", "pose")
+    for suffix in (".png", ".svg"):
+        path = tmp_path / f"{name}{suffix}"
+        figures.save(fig, path) if suffix == ".png" else fig.savefig(path)
+        assert path.stat().st_size > 2000
+    from PIL import Image
+
+    img = np.asarray(Image.open(tmp_path / f"{name}.png").convert("L"))
+    assert img.std() > 5  # not a blank canvas
+
+
+def test_grood_suntay(knee_sweep, tmp_path):
+    m = knee_sweep.motion
+    fig = figures.plot_grood_suntay({"model": m, "reference": m.subset(np.arange(0, len(m), 2))}, title="GS")
+    _assert_drawn(fig, tmp_path, "gs", min_lines=10)
+
+
+def _ligaments(res):
+    """Lengths from each tibial point to each femoral point along the sweep (SS-link style curves)."""
+    mech = res.mech
+    A = {n: mech.point_xyz(n) for n in ("A1", "A2")}
+    return {f"{a}{b}": np.linalg.norm(res.points[b] - A[a], axis=1) for a in A for b in ("B1", "B2")}
+
+
+def test_ligament_lengths_and_errors(knee_sweep, tmp_path):
+    L = _ligaments(knee_sweep)
+    alpha = knee_sweep.motion.grood_suntay()[:, 0]
+    # the cruciate links keep their length: obtained equals the length parameter
+    assert np.allclose(L["A1B1"], knee_sweep.mech.value("d11"), atol=1e-9)
+    prescribed = {k: v + 0.5 * MM * np.sin(np.linspace(0, np.pi, len(v))) for k, v in L.items()}
+    fig = figures.plot_ligament_lengths(alpha, L, prescribed)
+    _assert_drawn(fig, tmp_path, "lig", min_lines=8)
+    fig = figures.plot_ligament_errors(alpha, L, prescribed)
+    _assert_drawn(fig, tmp_path, "ligerr", min_lines=4)
+    peak = max(np.abs(ln.get_ydata()).max() for ax in fig.axes for ln in ax.get_lines() if len(ln.get_ydata()) > 2)
+    assert peak == pytest.approx(0.5, rel=1e-2)  # the 0.5 mm bump, in mm
+
+
+def test_ligament_errors_needs_prescribed(knee_sweep):
+    from kneeopt.errors import DataError
+
+    with pytest.raises(DataError, match="no prescribed curve for A1B1"):
+        figures.plot_ligament_errors(None, _ligaments(knee_sweep), {})
+
+
+def test_pose_errors(knee_sweep, tmp_path, rng):
+    goal = knee_sweep.motion.poses
+    # perturb each pose by a known rotation about z and a known shift
+    angle = np.radians(rng.uniform(0.5, 2.0, len(goal)))
+    shift = rng.uniform(0.2, 1.0, len(goal)) * MM
+    reached = goal.copy()
+    for i, (a, d) in enumerate(zip(angle, shift)):
+        Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        reached[i, :3, :3] = goal[i, :3, :3] @ Rz
+        reached[i, :3, 3] += d * np.array([0.6, 0.8, 0.0])
+    ang, dist = figures.pose_errors(goal, reached)
+    assert np.allclose(ang[:, 0], angle) and np.allclose(ang[:, 1], angle) and np.allclose(ang[:, 2], 0, atol=1e-7)
+    assert np.allclose(dist, shift)
+    fig = figures.plot_pose_errors(goal, reached, x=knee_sweep.motion.grood_suntay()[:, 0])
+    _assert_drawn(fig, tmp_path, "poseerr", min_lines=4)
+
+
+def test_screw_axes_figure(knee_sweep, tmp_path):
+    ax = successive_screw_axes(knee_sweep.motion)
+    paths = {n: knee_sweep.points[n] for n in ("B1", "B2")}
+    fig = figures.plot_screw_axes(ax.points, ax.directions, ax.angles, ax.centre, paths)
+    _assert_drawn(fig, tmp_path, "screw", min_lines=ax.count + 3)
+
+
+def test_workspace_frames(knee_sweep, tmp_path):
+    m = knee_sweep.motion
+    fig = figures.plot_workspace_frames(m.inverse())
+    _assert_drawn(fig, tmp_path, "workspace", min_lines=3 * len(m))
+    # every drawn x axis starts at a pose origin (in mm)
+    origins = inverse_pose(m.poses)[:, :3, 3] / MM
+    red = [ln for ln in fig.axes[0].get_lines() if ln.get_color() == "r"]
+    starts = np.array([[ln.get_data_3d()[k][0] for k in range(3)] for ln in red])
+    assert np.allclose(starts, origins)
+
+
+def test_motion_components(knee_sweep, tmp_path):
+    fig = figures.plot_motion_components(knee_sweep.motion)
+    _assert_drawn(fig, tmp_path, "components", min_lines=6)
