@@ -168,3 +168,19 @@ def test_cli_broken_urdf_is_one_line_error(tmp_path, capsys):
 def test_cli_extras_need_motion(capsys):
     assert main(["show", str(URDF), "--screw-axes", "--html", "x.html"]) == 1
     assert "need --motion" in capsys.readouterr().err
+
+
+def test_serve_on_meshcat_server(mech):
+    """The scene replays on meshcat's own server; the server is stopped by its process id."""
+    v = Viewer(mech)
+    try:
+        url = v.serve()
+        assert url.startswith("http://127.0.0.1:") or url.startswith("http://localhost:")
+        html = v.visualizer.static_html()  # the server's own export holds our objects
+        assert html.count("data:application/octet-binary;base64,") >= len(v.scene.commands())
+    finally:
+        proc = getattr(getattr(v, "visualizer", None), "window", None)
+        proc = getattr(proc, "server_proc", None)
+        if proc is not None:
+            proc.kill()
+            proc.wait(timeout=10)
