@@ -207,8 +207,11 @@ class ClosedLoopSolver:
             for k, i in enumerate(idx):
                 Q[i] = pin.integrate(model, Q[i], -dq[k])
             iters[idx] += 1
-            ri, _ = self.evaluate(Q[idx], None if T is None else T[idx], jacobian=False)
+            # Jacobians come with the kinematics at little extra cost: evaluate them now, in case
+            # another iteration is needed
+            ri, Ji = self.evaluate(Q[idx], None if T is None else T[idx])
             r[idx] = ri
+            J[idx] = Ji
             ei = np.abs(ri).max(axis=1)
             if np.isfinite(max_jump):
                 dif = np.array([pin.difference(model, Q0[i], Q[i]) for i in idx])
@@ -219,9 +222,6 @@ class ClosedLoopSolver:
             grow[idx[worse]] += 1
             failed[idx[grow[idx] >= 4]] = True
             best[idx] = np.minimum(best[idx], ei)
-            again = idx[~done[idx] & ~failed[idx]]
-            if again.size:
-                r[again], J[again] = self.evaluate(Q[again], None if T is None else T[again])
         return Q, iters, done & ~failed, r
 
     def _solutions(self, Q, iters, r, idx=None, targets=None):
@@ -286,6 +286,12 @@ class ClosedLoopSolver:
     def _extrapolate(self, history, target):
         """Predict q at ``target`` from up to three previous (value, q) of the branch."""
         v0, q0 = history[-1]
+        if target == v0:
+            return q0
+        distinct = {}
+        for v, q in history[-3:]:
+            distinct[v] = q
+        history = list(distinct.items())
         if len(history) == 1:
             return pin.integrate(self.model, q0, self.tangent(q0, v0) * (target - v0))
         return _lagrange(self.model, history[-3:], q0, [target])[0]
@@ -300,7 +306,11 @@ class ClosedLoopSolver:
         goal = target
         while True:
             q_pred = self._extrapolate(history, goal)
-            Q, it, ok, r = self.newton(q_pred[None, :], goal, max_jump=self.max_jump)
+            # the corrector must stay small next to the predictor's step, or it may have
+            # jumped to a neighbouring branch (near a fold the branches come close)
+            step_q = float(np.linalg.norm(pin.difference(self.model, history[-1][1], q_pred)))
+            limit = min(self.max_jump, max(0.25 * step_q, 1e-7))
+            Q, it, ok, r = self.newton(q_pred[None, :], goal, max_jump=limit)
             total += int(it[0])
             if ok[0]:
                 history.append((goal, Q[0]))
@@ -419,8 +429,9 @@ class ClosedLoopSolver:
         h11 = s_ * s_ * (s_ - 1.0)
         D = h01[:, None] * Db + h * (h10[:, None] * Tan[0] + h11[:, None] * tb)
         Q0 = np.array([pin.integrate(self.model, qa, d) for d in D])
-        tight = 0.5 * float(np.linalg.norm(Db)) + 1e-12
+        tight = 0.1 * float(np.linalg.norm(Db)) + 1e-12
         Q, it, ok, r = self.newton(Q0, values[inner], max_jump=tight)
+        ok = ok & _smooth_chain(self.model, qa, Q, qb, ok)
         good = [m for m in range(len(inner)) if ok[m]]
         for m, s in zip(good, self._solutions(Q, it, r, good, values[inner])):
             sols[inner[m]] = s
@@ -437,41 +448,89 @@ class ClosedLoopSolver:
                 hist.append((values[i], sols[i].q))
                 del hist[:-3]
 
-    def interval_end(self, sol: PoseSolution, direction: float, resolution: float = 0.01 * DEG,
-                     probe_step: float | None = None) -> float:
+    def interval_end(self, sol: PoseSolution, direction: float, resolution: float = 0.01 * DEG) -> float:
         """Driver value [SI] where the branch through ``sol`` ends in ``direction`` (+1 or -1).
 
-        Marches in steps of ``probe_step`` (default 1 deg or 1 mm) until the branch is lost
-        or the driver's range ends, then bisects until the bracket is narrower than
-        ``resolution``; returns the last feasible value.
+        The branch is followed by pseudo-arclength continuation (the curve's own length is the
+        parameter, so the path can pass a fold where the driver turns back); the end is the fold,
+        the driver's extreme value along the curve, located where its rate along the curve
+        changes sign, or the end of the driver's range. ``resolution`` bounds the error of
+        the value returned (the fold is usually found far more precisely).
         """
-        if probe_step is None:
-            probe_step = 1.0 * DEG if self.driver.unit == "rad" else 1.0 * MM
         lo_range, hi_range = self.driver.range
         limit = hi_range if direction > 0 else lo_range
-        good_v, good_q = sol.driver_value, sol.q
-        history = [(good_v, good_q)]
-        while True:
-            v = good_v + direction * probe_step
-            if (v - limit) * direction >= 0:
-                v = limit
-            out = self._advance(history, v, resolution / 4)
-            if out is None:
-                bad_v = v
-                good_v, good_q = history[-1]
-                break
-            good_v, good_q = v, out[0]
-            if v == limit:
+        q, v = sol.q, float(sol.driver_value)
+        t, rate = self._curve_tangent(q, direction)
+        ds = 0.02  # [tangent norm] initial arclength step
+        for _ in range(2000):
+            q_new = self._arclength_step(q, t, ds)
+            if q_new is None:
+                ds *= 0.5
+                if ds < 1e-10:
+                    break
+                continue
+            v_new = float(self.driver_values(q_new[None, :])[0])
+            if (v_new - limit) * direction >= 0:
                 return float(limit)
-        while abs(bad_v - good_v) > resolution:
-            mid = 0.5 * (good_v + bad_v)
-            # start from the last feasible pose: near a fold the tangent predictor blows up
-            Q, _, ok, _ = self.newton(good_q[None, :], mid, max_jump=self.max_jump)
-            if ok[0]:
-                good_v, good_q = mid, Q[0]
-            else:
-                bad_v = mid
-        return float(good_v)
+            t_new, rate_new = self._curve_tangent(q_new, direction, t)
+            if rate_new * rate <= 0 or (v_new - v) * direction < 0:
+                # the fold lies within this step: bisect the arclength on the sign of dv/ds
+                a, b = 0.0, ds
+                best = max(v, v_new) if direction > 0 else min(v, v_new)
+                while b - a > 1e-9:
+                    m = 0.5 * (a + b)
+                    qm = self._arclength_step(q, t, m)
+                    if qm is None:
+                        break
+                    vm = float(self.driver_values(qm[None, :])[0])
+                    best = max(best, vm) if direction > 0 else min(best, vm)
+                    _, rm = self._curve_tangent(qm, direction, t)
+                    if rm * rate > 0:
+                        a = m
+                    else:
+                        b = m
+                return float(best)
+            q, v, t, rate = q_new, v_new, t_new, rate_new
+            ds = min(ds * 1.5, 0.1)
+        return float(v)
+
+    def _curve_tangent(self, q, direction, previous=None):
+        """Unit tangent (nv,) of the closures' solution curve at ``q`` and the driver's rate along it.
+
+        Oriented along ``previous`` when given, else so that the driver moves in ``direction``.
+        """
+        r, J = self.evaluate(q[None, :], 0.0)
+        Jc = J[0, : self.m][:, self.active]
+        _, _, Vt = np.linalg.svd(Jc)
+        t = np.zeros(self.nv)
+        t[self.active] = Vt[-1]
+        if previous is not None:
+            if t @ previous < 0:
+                t = -t
+        elif J[0, -1] @ t * direction < 0:
+            t = -t
+        return t, float(J[0, -1] @ t)
+
+    def _arclength_step(self, q, t, ds):
+        """Corrected point at arclength ``ds`` along tangent ``t`` from ``q``, or None."""
+        model = self.model
+        x = pin.integrate(model, q, t * ds)
+        for _ in range(self.max_iterations):
+            r, J = self.evaluate(x[None, :], 0.0)
+            d = pin.difference(model, q, x)
+            F = np.concatenate([r[0, : self.m], [t @ d - ds]])
+            if np.abs(F).max() <= self.tol:
+                return x
+            A = np.vstack([J[0, : self.m], t[None, :]])
+            A[:, ~self.active] = 0.0
+            try:
+                dx = np.linalg.lstsq(A, F, rcond=None)[0]
+            except np.linalg.LinAlgError:
+                return None
+            x = pin.integrate(model, x, -dx)
+            if np.linalg.norm(pin.difference(model, q, x)) > 4 * ds + 1e-9:
+                return None
+        return None
 
 
 def _lagrange(model, history, q_base, targets):
@@ -486,3 +545,20 @@ def _lagrange(model, history, q_base, targets):
                 W[:, k] *= (targets - vs[j]) / (vs[k] - vs[j])
     D = W @ ds
     return np.array([pin.integrate(model, q_base, d) for d in D])
+
+
+def _smooth_chain(model, qa, Q, qb, ok):
+    """False for solutions that break the chain qa, Q..., qb into a zig-zag (a branch switch)."""
+    chain = [qa] + [Q[i] for i in range(len(Q)) if ok[i]] + [qb]
+    idx = [i for i in range(len(Q)) if ok[i]]
+    if len(chain) < 4:
+        return np.ones(len(Q), dtype=bool)
+    d = np.array([np.linalg.norm(pin.difference(model, chain[k], chain[k + 1])) for k in range(len(chain) - 1)])
+    med = float(np.median(d))
+    bad = d > 3.0 * med + 1e-12
+    good = np.ones(len(Q), dtype=bool)
+    for k in np.flatnonzero(bad):  # step k joins chain[k] and chain[k + 1]
+        for c in (k, k + 1):
+            if 1 <= c <= len(idx):
+                good[idx[c - 1]] = False
+    return good
