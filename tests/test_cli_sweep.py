@@ -118,3 +118,46 @@ def test_console_entry_point_exits_1_on_error(tmp_path):
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 1
     assert "cannot read file" in proc.stderr
+
+
+FOUR_BAR = """<robot name="four_bar_with_spin">
+  <link name="ground"/><link name="crank"/><link name="rocker"/><link name="flag"/>
+  <joint name="crank_angle" type="revolute"><parent link="ground"/><child link="crank"/>
+    <origin xyz="0 0 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1"/></joint>
+  <joint name="rocker_angle" type="revolute"><parent link="ground"/><child link="rocker"/>
+    <origin xyz="0.04 0 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="spin" type="revolute"><parent link="rocker"/><child link="flag"/>
+    <origin xyz="0 0.01 0"/><axis xyz="0 1 0"/></joint>
+  <kneeopt fixed="ground" moving="flag">
+    <point name="A" link="crank" xyz="0.01 0 0"/>
+    <point name="B" link="rocker" xyz="0 0.03 0"/>
+    <point name="F" link="flag" xyz="0.01 0 0"/>
+    <closure name="coupler" type="distance" point1="A" point2="B" length="0.04"/>
+  </kneeopt></robot>"""
+
+
+def test_joints_no_equation_determines_stay_put_or_take_set_values(tmp_path):
+    """A planar four-bar with a free spin on the rocker: the spin stays at 0 or at its --set value."""
+    urdf = tmp_path / "fourbar.urdf"
+    urdf.write_text(FOUR_BAR)
+    for extra, spin in (([], 0.0), (["--set", "spin=30"], 30.0)):
+        out = tmp_path / f"o{spin}"
+        assert main(["sweep", str(urdf), "--driver", "crank_angle", "--start", "60", "--stop", "120", "--step", "10",
+                     "--out", str(out), "--no-figure", *extra]) == 0
+        rows = read_rows(out / "sweep.csv")
+        assert len(rows) == 7
+        # the flag point turns about the rocker's y axis by the spin angle: its height y stays 0.01 + ...
+        F = np.array([[float(r[f"F_{a}_mm"]) for a in "xyz"] for r in rows])
+        rocker_to_F = np.linalg.norm(F - [40.0, 0.0, 0.0], axis=1)
+        assert np.allclose(rocker_to_F, np.hypot(10.0, 10.0), atol=1e-9)
+        assert np.allclose(F[:, 2], -10.0 * np.sin(np.radians(spin)), atol=1e-9)
+        summary = json.loads((out / "sweep.json").read_text())
+        assert summary["held_joints"] == ({"spin": pytest.approx(30.0)} if spin else {})
+
+
+def test_set_rejects_unknown_joints(tmp_path, capsys):
+    urdf = tmp_path / "fourbar.urdf"
+    urdf.write_text(FOUR_BAR)
+    assert main(["sweep", str(urdf), "--driver", "crank_angle", "--start", "60", "--stop", "60", "--step", "1",
+                 "--out", str(tmp_path / "o"), "--set", "twist=3"]) == 1
+    assert "unknown joint for --set 'twist'; valid: crank_angle, rocker_angle, spin" in capsys.readouterr().err
