@@ -186,5 +186,5 @@ class SyntheticCamera:
         if noise > 0:
             if rng is None:
                 raise DataError("a random generator is needed to add noise")
-            img = img + rng.normal(0.0, noise, img.shape).astype(np.float32)
+            img = img + np.float32(noise) * rng.standard_normal(img.shape, dtype=np.float32)
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)

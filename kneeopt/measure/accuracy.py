@@ -1,0 +1,203 @@
+"""Accuracy study of the single-camera measurement (seed 001 section 4.3, ISO 5725 / ASTM E691).
+
+A synthetic "micrometre stage" moves one pattern in known steps (0.2 mm and
+0.5 mm by default, three steps each) at 65 cm from the camera, parallel to the
+image plane (camera x and y) and perpendicular to it (camera z). Each
+"operator" calibrates the camera from their own synthetic calibration images
+and places the pattern at a slightly different pose; each operator repeats the
+experiment; every image has fresh sensor noise.
+
+- Trueness (Table 4.1): absolute error ``E = |x_e - x_r|`` of each measured step
+  (Eq. 4.11), where ``x_e`` is the length of the measured displacement of the
+  pattern's origin and ``x_r`` the stage step, and the standard deviation of E
+  (Eq. 4.12), per direction and step.
+- Precision (Table 4.2): repeatability ``s_r = sqrt(mean_i s_i^2)`` (Eq. 4.13)
+  and reproducibility ``s_R = sqrt(s_xbar^2 + s_r^2 (n - 1) / n)`` (Eq. 4.14),
+  with operator i's test results the signed errors ``x_e - x_r`` of all its
+  runs, s_i their standard deviation, s_xbar the standard deviation of the
+  operators' means and n the number of results per operator. ASTM E691 then
+  takes ``max(s_R, s_r)``, reported as ``s_R_astm``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..kinematics.spatial import axis_angle_to_matrix, make_pose
+from ..units import DEG, MM
+from .boards import Board
+from .calibration import calibrate
+from .camera import Camera
+from .synthetic import BoardView, SyntheticCamera, genie_nano_camera, look_at_pose
+from .tracking import estimate_pose
+
+DIRECTIONS = {"parallel": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), "perpendicular": (np.array([0.0, 0.0, 1.0]),)}
+
+
+@dataclass
+class AccuracyStudy:
+    """Results of :func:`accuracy_study` (all lengths in metres).
+
+    Attributes
+    ----------
+    results : list of dict
+        One per measured step: operator, repeat, direction, axis, step, measured, error.
+    trueness : dict
+        ``{(direction, step): (mean_abs_error, s)}`` (Eq. 4.11-4.12).
+    precision : dict
+        ``{"s_r", "s_R", "s_R_astm", "p", "n"}`` over all cells (Eq. 4.13-4.14), and
+        ``precision_cells`` per (direction, step).
+    """
+
+    results: list[dict]
+    trueness: dict
+    precision: dict
+    precision_cells: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+    def table_4_1(self) -> str:
+        """Text table like the seed's Table 4.1 (errors in mm)."""
+        lines = [f"{'Direction':<14}{'Displacement':>14}{'Error (mm)':>14}{'s (mm)':>12}"]
+        for (d, step), (e, s) in sorted(self.trueness.items(), key=lambda kv: (kv[0][0] != "parallel", kv[0][1])):
+            lines.append(f"{d:<14}{step / MM:>11.1f} mm{e / MM:>14.7f}{s / MM:>12.7f}")
+        return "\n".join(lines)
+
+    def table_4_2(self) -> str:
+        """Text table like the seed's Table 4.2 (standard deviations in mm)."""
+        p = self.precision
+        return (
+            f"{'Repeatability s_r (mm)':>24}{'Reproducibility s_R (mm)':>27}{'ASTM max(s_R, s_r) (mm)':>26}\n"
+            f"{p['s_r'] / MM:>24.8f}{p['s_R'] / MM:>27.8f}{p['s_R_astm'] / MM:>26.8f}"
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "settings": self.settings,
+            "table_4_1": [
+                {"direction": d, "displacement_mm": step / MM, "error_mm": e / MM, "s_mm": s / MM}
+                for (d, step), (e, s) in sorted(self.trueness.items())
+            ],
+            "table_4_2": {k: (v / MM if k.startswith("s_") else v) for k, v in self.precision.items()},
+            "precision_cells": [
+                {"direction": d, "displacement_mm": step / MM, **{k: (v / MM if k.startswith("s_") else v) for k, v in c.items()}}
+                for (d, step), c in sorted(self.precision_cells.items())
+            ],
+        }
+
+
+def astm_precision(groups: list[np.ndarray]) -> dict:
+    """Repeatability and reproducibility (Eq. 4.13-4.14) of p groups of n test results each.
+
+    Returns ``{"s_r", "s_R", "s_R_astm", "p", "n"}``; ``s_R_astm = max(s_R, s_r)`` as ASTM E691 prescribes.
+    """
+    g = [np.asarray(x, float).reshape(-1) for x in groups]
+    n = min(len(x) for x in g)
+    p = len(g)
+    s_i = np.array([np.std(x, ddof=1) for x in g])
+    means = np.array([x.mean() for x in g])
+    s_r = float(np.sqrt(np.mean(s_i**2)))
+    s_xbar = float(np.std(means, ddof=1)) if p > 1 else 0.0
+    s_R = float(np.sqrt(s_xbar**2 + s_r**2 * (n - 1) / n))
+    return {"s_r": s_r, "s_R": s_R, "s_R_astm": max(s_R, s_r), "p": p, "n": n}
+
+
+def _synthetic_calibration(sc: SyntheticCamera, board: Board, rng, n_images: int, noise: float, blur: float) -> Camera:
+    images = []
+    for _ in range(n_images):
+        tilt = (rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(-20, 20))
+        pos = (rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03), rng.uniform(0.45, 0.6))
+        images.append(sc.render([BoardView(board, look_at_pose(pos, tilt_deg=tilt))], noise, blur, rng))
+    return calibrate(images, board).camera
+
+
+def accuracy_study(
+    camera: Camera | None = None,
+    board: Board | str = "chess:9x6:10mm",
+    distance: float = 0.65,
+    steps=(0.2 * MM, 0.5 * MM),
+    n_steps: int = 3,
+    operators: int = 3,
+    repeats: int = 3,
+    noise: float = 1.0,
+    blur_px: float = 1.2,
+    calibration_board: Board | str = "chess:9x6:20mm",
+    calibration_images: int = 10,
+    seed: int = 4311,
+    supersample: int = 2,
+) -> AccuracyStudy:
+    """Run the synthetic accuracy study.
+
+    Parameters
+    ----------
+    camera : Camera, optional
+        The true camera (default: :func:`~kneeopt.measure.synthetic.genie_nano_camera`).
+    board : Board or spec, the moved pattern
+    distance : float [m], pattern to camera
+    steps : stage steps [m]; n_steps : steps per run (the seed: 3, covering 0.6 and 1.5 mm)
+    operators, repeats : the precision design (the seed: 3 operators x 3 runs)
+    noise : sensor noise [gray levels]; blur_px : optical blur [px]
+    calibration_board, calibration_images : what each operator calibrates with
+        (``calibration_images=0``: every operator uses the true camera)
+    seed : random seed
+    """
+    camera = camera or genie_nano_camera()
+    board = Board.parse(board) if isinstance(board, str) else board
+    cboard = Board.parse(calibration_board) if isinstance(calibration_board, str) else calibration_board
+    rng = np.random.default_rng(seed)
+    sc = SyntheticCamera(camera, supersample=supersample)
+    xmin, xmax, ymin, ymax = board.extent()
+    centre = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0])
+    results = []
+    for op in range(operators):
+        cam_op = _synthetic_calibration(sc, cboard, rng, calibration_images, noise, blur_px) if calibration_images else camera
+        # each operator sets the pattern up a little differently, facing the camera
+        R = axis_angle_to_matrix(rng.normal(size=3), np.deg2rad(rng.uniform(2.0, 8.0)))
+        start = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), distance])
+        for rep in range(repeats):
+            for dname, axes in DIRECTIONS.items():
+                for axis in axes:
+                    for step in steps:
+                        measured_origin = []
+                        for k in range(n_steps + 1):
+                            p = start + k * step * axis - R @ centre
+                            T = make_pose(R, p)
+                            img = sc.render([BoardView(board, T)], noise, blur_px, rng)
+                            det = board.detect(img)
+                            if det is None:
+                                measured_origin.append(np.full(3, np.nan))
+                                continue
+                            measured_origin.append(estimate_pose(det, cam_op).T_camera_board[:3, 3])
+                        mo = np.array(measured_origin)
+                        for k in range(n_steps):
+                            xe = float(np.linalg.norm(mo[k + 1] - mo[k]))
+                            results.append({
+                                "operator": op, "repeat": rep, "direction": dname, "axis": "xyz"[int(np.argmax(axis))],
+                                "step": float(step), "measured": xe, "error": xe - float(step),
+                            })
+    trueness = {}
+    cells = {}
+    for dname in DIRECTIONS:
+        for step in steps:
+            rows = [r for r in results if r["direction"] == dname and r["step"] == step and np.isfinite(r["error"])]
+            E = np.abs([r["error"] for r in rows])
+            trueness[(dname, float(step))] = (float(E.mean()), float(np.std(E, ddof=1)))
+            if operators > 1:
+                cells[(dname, float(step))] = astm_precision(
+                    [np.array([r["error"] for r in rows if r["operator"] == op]) for op in range(operators)]
+                )
+    finite = [r for r in results if np.isfinite(r["error"])]
+    precision = (
+        astm_precision([np.array([r["error"] for r in finite if r["operator"] == op]) for op in range(operators)])
+        if operators > 1 else {}
+    )
+    settings = {
+        "distance_mm": distance / MM, "steps_mm": [s / MM for s in steps], "n_steps": n_steps, "operators": operators,
+        "repeats": repeats, "noise_gray_levels": noise, "blur_px": blur_px, "board": board.spec,
+        "calibration_board": cboard.spec, "calibration_images": calibration_images, "seed": seed,
+        "camera_matrix": camera.camera_matrix.tolist(), "image_size": list(camera.image_size),
+        "failed_detections": int(len(results) - len(finite)),
+        "tilt_deg_range": [2.0, 8.0], "deg_per_rad": 1 / DEG,
+    }
+    return AccuracyStudy(results, trueness, precision, cells, settings)
