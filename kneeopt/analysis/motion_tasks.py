@@ -8,7 +8,11 @@ computed in SI and reported in mm and degrees by ``to_dict``.
   fitted to the shank origins; the origins are projected on it; a circle is fitted
   to the first two phases together (default: 0-20 deg and 20-50 deg of flexion from
   full extension) and, with that radius kept, to each phase alone; the distance
-  between the two phase centres measures the sliding (Table 5.3).
+  between the two phase centres measures the sliding (Table 5.3). Because a path
+  made of two arcs is not one circle, the common radius of that sequential
+  procedure is biased, and so is the distance; kneeopt therefore also fits both
+  phase circles at once with one free common radius and reports that distance as
+  ``center_distance`` (both are in analysis.json).
 - MT2 (passive internal-external rotation at 90 deg of flexion, 5.4.2): Rodrigues
   vectors of the rotations (Fig. 5.11b); the rotation of every pose relative to the
   neutral pose, about the principal axis of those rotations, gives the internal and
@@ -26,7 +30,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError
-from ..kinematics.fits import CircleFit, PlaneFit, SphereFit, fit_circle, fit_plane, fit_sphere, project_onto_plane
+from ..kinematics.fits import (
+    CircleFit,
+    CommonRadiusFit,
+    PlaneFit,
+    SphereFit,
+    fit_circle,
+    fit_common_radius,
+    fit_plane,
+    fit_sphere,
+    project_onto_plane,
+)
 from ..kinematics.screw import LinesPoint, ScrewAxes, closest_point_to_lines, rotation_axis_angle, successive_screw_axes
 from ..kinematics.spatial import rotation_angle
 from ..motion import Motion
@@ -70,7 +84,10 @@ class MT1Result:
     plane : PlaneFit of the origins [m]; planar : (n, 2) projected origins in the plane frame [m];
     flexion : (n,) [rad] from the extension pose; phase : (n,) int, 1 and 2 for the two phases, 0 else;
     circle_all : free circle fitted to phases 1 and 2 together; circle_1, circle_2 : circles with
-    circle_all's radius (or the radius given) fitted to each phase; center_distance : [m].
+    circle_all's radius (or the radius given) fitted to each phase (the seed's sequential procedure);
+    sequential_distance : [m] between their centres; joint : both phase circles fitted at once with
+    one common free radius; center_distance : [m] between the joint fit's centres (the reported
+    sliding; equal to sequential_distance when a radius is given).
     """
 
     plane: PlaneFit
@@ -81,6 +98,8 @@ class MT1Result:
     circle_all: CircleFit
     circle_1: CircleFit
     circle_2: CircleFit
+    sequential_distance: float
+    joint: CommonRadiusFit | None
     center_distance: float
     extension_index: int
 
@@ -105,6 +124,11 @@ class MT1Result:
             "circle_both_phases": circ(self.circle_all),
             "circle_phase_1": circ(self.circle_1),
             "circle_phase_2": circ(self.circle_2),
+            "sequential_center_distance_mm": self.sequential_distance / MM,
+            "joint_common_radius": None if self.joint is None else {
+                "centers_mm": (self.joint.centers / MM).tolist(), "radius_mm": self.joint.radius / MM,
+                "rms_mm": self.joint.rms / MM, "ill_conditioned": self.joint.ill_conditioned,
+            },
             "center_distance_mm": self.center_distance / MM,
         }
 
@@ -144,7 +168,14 @@ def analyze_mt1(
     r = both.radius if radius is None else float(radius)
     c1 = fit_circle(proj.planar[phase == 1], radius=r, start=(both.center, r))
     c2 = fit_circle(proj.planar[phase == 2], radius=r, start=(both.center, r))
-    return MT1Result(plane, proj.planar, flex, phase, (a, b), both, c1, c2, float(np.linalg.norm(c1.center - c2.center)), ref)
+    seq = float(np.linalg.norm(c1.center - c2.center))
+    joint = None
+    dist = seq
+    if radius is None:
+        joint = fit_common_radius([proj.planar[phase == 1], proj.planar[phase == 2]],
+                                  start=(np.array([c1.center, c2.center]), r))
+        dist = float(np.linalg.norm(joint.centers[0] - joint.centers[1]))
+    return MT1Result(plane, proj.planar, flex, phase, (a, b), both, c1, c2, seq, joint, dist, ref)
 
 
 # --------------------------------------------------------------------------- MT2

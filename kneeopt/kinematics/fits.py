@@ -248,3 +248,68 @@ def fit_sphere(points, radius: float | None = None, start=None, max_iter: int = 
     Coplanar points do not determine a sphere: ``ill_conditioned`` is then True.
     """
     return _fit_ball(points, 3, radius, start, max_iter, tol, SphereFit, "sphere fit")
+
+
+class CommonRadiusFit(NamedTuple):
+    """Circles (or spheres) with one common radius fitted to several groups of points at once.
+
+    centers : (k, d); radius : float; residuals : list of (n_i,) arrays; rms : float;
+    iterations : int; converged : bool; condition : float; ill_conditioned : bool
+    """
+
+    centers: np.ndarray
+    radius: float
+    residuals: list
+    rms: float
+    iterations: int
+    converged: bool
+    condition: float
+    ill_conditioned: bool
+
+
+def fit_common_radius(groups, start=None, max_iter: int = 100, tol: float = 1e-14) -> CommonRadiusFit:
+    """Gauss-Newton fit of k circles/spheres sharing one radius to k groups of (n_i, d) points.
+
+    Unknowns are the k centres and the radius; the start is, unless given as
+    ``(centers (k, d), radius)``, a free fit of all points together followed by the
+    fixed-radius fit of each group (the seed's sequential procedure of MT1).
+    """
+    gs = [_points(g, np.asarray(g).shape[1] if np.asarray(g).ndim == 2 else 0, 2, "common-radius fit") for g in groups]
+    if len(gs) < 1:
+        raise DataError("common-radius fit needs at least one group")
+    dim = gs[0].shape[1]
+    if any(g.shape[1] != dim for g in gs):
+        raise DataError("all groups of a common-radius fit must have the same dimension")
+    k = len(gs)
+    if start is None:
+        allp = np.vstack(gs)
+        free = (fit_circle if dim == 2 else fit_sphere)(allp)
+        r0 = free.radius
+        cs = [(fit_circle if dim == 2 else fit_sphere)(g, radius=r0, start=(free.center, r0)).center for g in gs]
+        start = (np.array(cs), r0)
+    u = np.append(np.asarray(start[0], float).reshape(-1), float(start[1]))
+    it, conv = 0, False
+    J = None
+    for it in range(1, max_iter + 1):
+        res, rows = [], []
+        for j, g in enumerate(gs):
+            diff = g - u[j * dim : (j + 1) * dim]
+            ri = np.maximum(np.linalg.norm(diff, axis=1), 1e-300)
+            res.append(ri - u[-1])
+            Jg = np.zeros((len(g), k * dim + 1))
+            Jg[:, j * dim : (j + 1) * dim] = -diff / ri[:, None]
+            Jg[:, -1] = -1.0
+            rows.append(Jg)
+        J = np.vstack(rows)
+        step, *_ = np.linalg.lstsq(J, -np.concatenate(res), rcond=None)
+        u = u + step
+        if np.linalg.norm(step) <= tol * (1.0 + np.linalg.norm(u)):
+            conv = True
+            break
+    centers = u[:-1].reshape(k, dim)
+    residuals = [np.linalg.norm(g - c, axis=1) - u[-1] for g, c in zip(gs, centers)]
+    s = np.linalg.svd(J, compute_uv=False)
+    cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
+    allr = np.concatenate(residuals)
+    return CommonRadiusFit(centers, float(u[-1]), residuals, float(np.sqrt(np.mean(allr**2))), it, conv, cond,
+                           bool(cond > ILL_CONDITIONED or not conv))

@@ -1,0 +1,181 @@
+"""``kneeopt calibrate``, ``kneeopt track``, ``kneeopt analyze`` and ``kneeopt accuracy``: parse, call, report."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import DataError
+from ..io.files import atomic_write_json, atomic_write_text
+from ..units import MM
+
+BOARD_HELP = "chess:COLSxROWS:SQUARE (inner corners) or charuco:COLSxROWS:SQUARE:MARKER[:DICT[:FIRST_ID]] (squares)"
+
+
+def _board(text: str):
+    from ..measure.boards import Board
+
+    return Board.parse(text)
+
+
+def cmd_calibrate(args) -> int:
+    from ..measure.boards import Board
+    from ..measure.calibration import calibrate
+    from ..measure.images import expand_images
+    from ..viz.measure_figures import calibration_errors
+
+    if args.board is None:
+        raise DataError("--board is required, e.g. --board 9x6 --square-mm 25, or --board charuco:7x5:20mm:15mm")
+    spec = args.board
+    if ":" not in spec:  # COLSxROWS with --square-mm
+        if args.square_mm is None:
+            raise DataError("--square-mm is required with --board COLSxROWS")
+        spec = f"chess:{spec}:{args.square_mm}mm"
+    elif args.square_mm is not None:
+        raise DataError("--square-mm goes with --board COLSxROWS; a full board spec already holds the square size")
+    board = Board.parse(spec)
+    images = expand_images(args.images)
+    res = calibrate(images, board, subpix_window=args.subpix_window)
+    out = Path(args.out)
+    cam_path = res.camera.to_json(out / "camera.json")
+    fig = calibration_errors(res.used, res.per_image_rms_px, res.camera.rms_px, out / "calibration_errors.png")
+    K = res.camera.camera_matrix
+    print(f"calibrated from {len(res.used)} of {len(images)} images: rms {res.camera.rms_px:.4f} px, "
+          f"fx {K[0, 0]:.3f} fy {K[1, 1]:.3f} cx {K[0, 2]:.3f} cy {K[1, 2]:.3f} px")
+    for name, reason in res.skipped:
+        print(f"skipped {name}: {reason}", file=sys.stderr)
+    print(f"wrote {cam_path} and {fig}")
+    return 0
+
+
+def cmd_track(args) -> int:
+    import numpy as np
+
+    from ..measure.camera import Camera
+    from ..measure.images import expand_images
+    from ..measure.tracking import track
+    from ..viz.measure_figures import tracking_errors
+
+    camera = Camera.from_json(args.camera)
+    thigh, shank = _board(args.thigh), _board(args.shank)
+    images = expand_images(args.images)
+    res = track(images, camera, thigh, shank, progress=not args.quiet, frame_rate_hz=args.fps)
+    out = Path(args.out)
+    failures = [{"frame": f.index, "image": f.name, "reason": f.reason} for f in res.failures]
+    report = {
+        "camera": str(args.camera), "thigh": thigh.spec, "shank": shank.spec,
+        "frames": len(res.frames), "tracked": len(res.succeeded), "failed": failures,
+        "per_frame": [
+            {"frame": f.index, "image": f.name, "ok": f.ok, "rms_thigh_px": None if not f.ok else f.rms_thigh_px,
+             "rms_shank_px": None if not f.ok else f.rms_shank_px}
+            for f in res.frames
+        ],
+    }
+    atomic_write_json(out / "tracking.json", report)
+    if res.motion is None:
+        raise DataError(f"no frame tracked in {len(images)} images; first failure: {failures[0]['image']}: {failures[0]['reason']}")
+    good = res.succeeded
+    extra = {
+        "frame": np.array([f.index for f in good], float),
+        "rms_thigh_px": np.array([f.rms_thigh_px for f in good]),
+        "rms_shank_px": np.array([f.rms_shank_px for f in good]),
+    }
+    path = res.motion.to_csv(out / "motion.csv", extra_columns=extra)
+    tracking_errors(res.frames, out / "tracking_errors.png")
+    for f in res.failures:
+        print(f"frame {f.index} ({f.name}) failed: {f.reason}", file=sys.stderr)
+    print(f"tracked {len(good)} of {len(res.frames)} frames; wrote {path}")
+    return 0
+
+
+def cmd_analyze(args) -> int:
+    from ..analysis import analyze
+    from ..motion import Motion
+    from ..viz import measure_figures as figs
+
+    motion = Motion.from_csv(args.motion)
+    task = args.task
+    if task == "mt1":
+        res = analyze(motion, "mt1", extension=args.extension or "last", phase_limits_deg=tuple(args.phases),
+                      radius=None if args.radius_mm is None else args.radius_mm * MM)
+    elif task == "mt2":
+        res = analyze(motion, "mt2", neutral=args.neutral, internal_axis=args.internal_axis)
+    else:
+        res = analyze(motion, "mt3", step=args.step)
+    out = Path(args.out)
+    data = res.to_dict()
+    data["motion"] = str(args.motion)
+    path = atomic_write_json(out / "analysis.json", data)
+    if task == "mt1":
+        written = [figs.mt1_figure(res, out / "mt1_sagittal.png")]
+        print(f"MT1: centre distance {res.center_distance / MM:.4f} mm (radius {res.circle_all.radius / MM:.3f} mm)")
+    elif task == "mt2":
+        written = [figs.mt2_figure(res, out / "mt2_rotation.png")]
+        print(f"MT2: external {data['external_deg']:.4f} deg, internal {data['internal_deg']:.4f} deg, "
+              f"complete {data['complete_rotation_deg']:.4f} deg")
+    else:
+        written = [figs.mt3_sphere_figure(res, out / "mt3_sphere_residuals.png"),
+                   figs.mt3_screw_figure(res, out / "mt3_screw_projection.png")]
+        c = data["sphere"]["center_mm"]
+        print(f"MT3: sphere centre ({c[0]:.4f}, {c[1]:.4f}, {c[2]:.4f}) mm, radius {data['sphere']['radius_mm']:.4f} mm, "
+              f"mean |residual| {data['sphere']['mean_abs_residual_mm']:.4f} mm")
+    print(f"wrote {path} and {', '.join(str(w) for w in written)}")
+    return 0
+
+
+def cmd_accuracy(args) -> int:
+    from ..measure.accuracy import accuracy_study
+
+    st = accuracy_study(operators=args.operators, repeats=args.repeats, noise=args.noise, blur_px=args.blur_px,
+                        distance=args.distance_mm * MM, seed=args.seed)
+    text = "Table 4.1 (trueness)\n" + st.table_4_1() + "\n\nTable 4.2 (precision)\n" + st.table_4_2() + "\n"
+    print(text, end="")
+    if args.out:
+        out = Path(args.out)
+        atomic_write_json(out / "accuracy.json", st.to_dict())
+        atomic_write_text(out / "accuracy_tables.txt", text)
+        print(f"wrote {out / 'accuracy.json'} and {out / 'accuracy_tables.txt'}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("calibrate", help="calibrate a camera from images of a chessboard or ChArUco board")
+    p.add_argument("images", nargs="+", help="image files or folders of images")
+    p.add_argument("--board", help=f"COLSxROWS inner corners (with --square-mm), or a board spec: {BOARD_HELP}")
+    p.add_argument("--square-mm", type=float, help="square side [mm] for --board COLSxROWS")
+    p.add_argument("--subpix-window", type=int, default=None, help="corner refinement half window [px] (default: adapted)")
+    p.add_argument("--out", required=True, help="output folder (camera.json, calibration_errors.png)")
+    p.set_defaults(func=cmd_calibrate)
+
+    p = subparsers.add_parser("track", help="track thigh and shank patterns; write the relative motion")
+    p.add_argument("images", nargs="+", help="image files or folders of images, in time order")
+    p.add_argument("--camera", required=True, help="camera.json from kneeopt calibrate")
+    p.add_argument("--thigh", required=True, help=f"thigh (fixed) pattern: {BOARD_HELP}")
+    p.add_argument("--shank", required=True, help=f"shank (moving) pattern: {BOARD_HELP}")
+    p.add_argument("--fps", type=float, default=None, help="frame rate [Hz] to write a time column")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="output folder (motion.csv, tracking.json, tracking_errors.png)")
+    p.set_defaults(func=cmd_track)
+
+    p = subparsers.add_parser("analyze", help="motion-task analyses MT1-MT3 of a measured motion")
+    p.add_argument("motion", help="motion CSV (e.g. motion.csv from kneeopt track)")
+    p.add_argument("--task", required=True, choices=["mt1", "mt2", "mt3"])
+    p.add_argument("--extension", default=None, help="MT1: pose at full extension: first, last (default) or an index")
+    p.add_argument("--phases", type=float, nargs=2, default=[20.0, 50.0], metavar=("A_DEG", "B_DEG"),
+                   help="MT1: phase limits in deg of flexion from extension (default 20 50)")
+    p.add_argument("--radius-mm", type=float, default=None, help="MT1: fixed radius of the phase circles [mm]")
+    p.add_argument("--neutral", default="first", help="MT2: neutral pose: first (default), last or an index")
+    p.add_argument("--internal-axis", default=None, help="MT2: axis of internal rotation in the shank frame (x, -y, ...)")
+    p.add_argument("--step", type=int, default=1, help="MT3: poses per displacement for the screw axes")
+    p.add_argument("--out", required=True, help="output folder (analysis.json and figures)")
+    p.set_defaults(func=cmd_analyze)
+
+    p = subparsers.add_parser("accuracy", help="synthetic accuracy study (seed Tables 4.1 and 4.2)")
+    p.add_argument("--operators", type=int, default=3)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--noise", type=float, default=1.0, help="sensor noise [gray levels]")
+    p.add_argument("--blur-px", type=float, default=1.2, help="optical blur [px]")
+    p.add_argument("--distance-mm", type=float, default=650.0)
+    p.add_argument("--seed", type=int, default=4311)
+    p.add_argument("--out", default=None, help="output folder (accuracy.json, accuracy_tables.txt)")
+    p.set_defaults(func=cmd_accuracy)
