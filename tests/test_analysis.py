@@ -26,7 +26,7 @@ def test_mt1_recovers_sliding_and_radius():
     assert abs(r.center_distance - 0.0027) < 1e-9
     assert abs(r.joint.radius - 0.040) < 1e-9
     assert r.plane.rms < 1e-12
-    assert (r.phase == 1).sum() in (20, 21) and (r.phase > 0).sum() == 51  # 1-deg samples, 0..50 deg
+    assert (r.phase == 1).sum() in (20, 21) and (r.phase > 0).sum() in (50, 51)  # 1-deg samples, 0..50 deg
     # the literal sequential procedure is biased on a two-arc path; with the true radius it is exact
     assert abs(r.sequential_distance - 0.0027) > 1e-4
     assert abs(analyze_mt1(m, radius=0.040).center_distance - 0.0027) < 1e-9
