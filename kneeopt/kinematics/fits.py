@@ -189,7 +189,7 @@ def _gauss_newton_ball(p: np.ndarray, radius: float | None, start, max_iter: int
     converged = False
     it = 0
     J = None
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned)
         diff = q - u[:dim]
         ri = np.linalg.norm(diff, axis=1)
         if (ri < 1e-300).any():
@@ -290,7 +290,7 @@ def fit_common_radius(groups, start=None, max_iter: int = 100, tol: float = 1e-1
     u = np.append(np.asarray(start[0], float).reshape(-1), float(start[1]))
     it, conv = 0, False
     J = None
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned)
         res, rows = [], []
         for j, g in enumerate(gs):
             diff = g - u[j * dim : (j + 1) * dim]
