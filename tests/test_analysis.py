@@ -16,7 +16,6 @@ from kneeopt.units import DEG, MM
 def cli(monkeypatch):
     import kneeopt.cli as c
 
-    monkeypatch.setattr(c, "COMMAND_MODULES", ["measure"])
     return c.main
 
 

@@ -50,7 +50,6 @@ def test_calibration_matches_opencv_published_result(left_images):
 def test_calibrate_cli_writes_camera_and_figure(left_images, tmp_path, monkeypatch):
     import kneeopt.cli as c
 
-    monkeypatch.setattr(c, "COMMAND_MODULES", ["measure"])
     bad = tmp_path / "broken.jpg"
     bad.write_bytes(b"not an image")
     blank = tmp_path / "blank.png"
@@ -75,7 +74,6 @@ def test_too_few_views_and_bad_board(left_images, tmp_path, monkeypatch, capsys)
         calibrate(left_images[:2], Board.parse("chess:9x6:1mm"))
     import kneeopt.cli as c
 
-    monkeypatch.setattr(c, "COMMAND_MODULES", ["measure"])
     rc = c.main(["calibrate", *map(str, left_images[:4]), "--board", "7x7", "--square-mm", "1", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert rc == 1 and "not found" in err and err.count("\n") == 1

@@ -113,7 +113,6 @@ def test_ambiguous_boards_are_rejected():
 def test_track_cli(tmp_path, rng, monkeypatch, capsys):
     import kneeopt.cli as c
 
-    monkeypatch.setattr(c, "COMMAND_MODULES", ["measure"])
     cam = vga_camera()
     cam.to_json(tmp_path / "camera.json")
     sc = SyntheticCamera(cam, supersample=2)
