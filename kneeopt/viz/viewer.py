@@ -628,7 +628,6 @@ class Viewer:
     # ------------------------------------------------------------------ output
     def static_html(self) -> str:
         """One self-contained HTML page of the scene (meshcat's script embedded, no network needed)."""
-        grid = None
         scene = self._final_scene()
         grid = f"grid cell {self.grid_cell * 1e3:g} mm"
         return scene.static_html(title=f"kneeopt: {self.mech.name}", caption=self.caption() + "\n" + grid)
