@@ -141,3 +141,25 @@ def test_frames_are_named_as_in_the_file(mech):
     for name in ("tibia", "femur", "A1", "B1", "A3f"):
         assert model.existFrame(name)
     assert model.frames[model.getFrameId("B1")].type == pin.FrameType.OP_FRAME
+
+
+def test_atomic_write_leaves_no_partial_file(tmp_path):
+    import os
+
+    from kneeopt.io.files import atomic_write_text
+
+    target = tmp_path / "out" / "result.txt"
+    atomic_write_text(target, "complete\n")
+    assert target.read_text() == "complete\n"
+    mask = os.umask(0)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask
+
+    class Boom(str):
+        def encode(self, *a, **k):
+            raise RuntimeError("interrupted while writing")
+
+    with pytest.raises(RuntimeError):
+        atomic_write_text(target, Boom("x"))
+    assert target.read_text() == "complete\n"
+    assert [p.name for p in target.parent.iterdir()] == ["result.txt"]
