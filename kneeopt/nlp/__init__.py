@@ -1,0 +1,33 @@
+"""The NLP layer: declarative problems over mechanisms, built into CasADi and solved by IPOPT.
+
+- :mod:`kneeopt.nlp.twin`: the CasADi twin of the Pinocchio model (parameters as symbols).
+- :mod:`kneeopt.nlp.terms`: residual terms (a small base, Grood-Suntay, SE(3) pose, probe
+  length, regularisation); how to add one is in its docstring.
+- :mod:`kneeopt.nlp.problem`: :class:`Problem`, :func:`build_nlp` (inspectable),
+  :func:`solve_nlp` (IPOPT, seeded multi-start), named results.
+- :mod:`kneeopt.nlp.registry`: problem kinds read from TOML files; how to add one is in its
+  docstring.
+"""
+
+from .problem import (
+    BuildContext,
+    BuiltNLP,
+    FreeParameter,
+    MultiStart,
+    NLPSolution,
+    Problem,
+    Sample,
+    SolverOptions,
+    StartResult,
+    Variable,
+    build_nlp,
+    solve_nlp,
+)
+from .terms import GroodSuntayTerm, PoseTerm, ProbeLengthTerm, RegularisationTerm, ResidualTerm, TermOutput
+from .twin import CasadiTwin, Placement
+
+__all__ = [
+    "BuildContext", "BuiltNLP", "CasadiTwin", "FreeParameter", "GroodSuntayTerm", "MultiStart", "NLPSolution",
+    "Placement", "PoseTerm", "ProbeLengthTerm", "Problem", "RegularisationTerm", "ResidualTerm", "Sample",
+    "SolverOptions", "StartResult", "TermOutput", "Variable", "build_nlp", "solve_nlp",
+]
