@@ -14,7 +14,7 @@ import sys
 from .errors import KneeoptError
 
 #: modules in ``kneeopt.commands`` that define ``register(subparsers)``
-COMMAND_MODULES = ["sweep"]
+COMMAND_MODULES = ["sweep", "solve"]
 
 
 def build_parser() -> argparse.ArgumentParser:

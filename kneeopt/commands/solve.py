@@ -1,0 +1,108 @@
+"""``kneeopt solve``, ``kneeopt sensitivity`` and ``kneeopt centre``: the NLP layer's commands."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("solve", help="solve a problem file (any registered kind)",
+                       description="Solve a TOML problem file and write its outputs to DIR (result.json and the "
+                                   "kind's files). Exit status 0 only when the solve succeeded.")
+    p.add_argument("problem", help="problem file (TOML)")
+    p.add_argument("--out", default=None, help="output directory (default: out/<problem name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    p.set_defaults(func=run_solve)
+
+    s = sub.add_parser("sensitivity", help="parameter sensitivity of an estimation problem (seed Eq. 2.21-2.22)",
+                       description="Perturb every free parameter by +delta and -delta, compute seed 000 Eq. 2.21-2.22 "
+                                   "against the problem's reference (or the unperturbed motion), and the analytic "
+                                   "sensitivity matrix with its singular values.")
+    s.add_argument("problem", help="estimation problem file (TOML)")
+    s.add_argument("--delta-mm", type=float, default=1.0, help="perturbation [mm] (default 1)")
+    s.add_argument("--against-nominal", action="store_true",
+                   help="compare with the unperturbed mechanism's motion instead of the reference")
+    s.add_argument("--out", required=True, help="output directory")
+    s.set_defaults(func=run_sensitivity)
+
+    c = sub.add_parser("centre", help="joint centre from the finite screw axes of a motion (seed Eq. 2.20)",
+                       description="Finite screw axes of successive displacements of a motion CSV and the point "
+                                   "closest to all of them, in closed form (checked by an NLP), in both frames.")
+    c.add_argument("motion", help="motion CSV (e.g. a kneeopt sweep.csv)")
+    c.add_argument("--out", required=True, help="output directory")
+    c.add_argument("--no-check", action="store_true", help="skip the NLP check")
+    c.set_defaults(func=run_centre)
+
+
+def _progress(quiet):
+    if quiet:
+        return None, None
+    from tqdm import tqdm
+
+    state = {"bar": None}
+
+    def progress(done, total):
+        if total <= 1:
+            return
+        if state["bar"] is None:
+            state["bar"] = tqdm(total=total, desc="starts", file=sys.stderr, leave=False)
+        state["bar"].update(done - state["bar"].n)
+
+    def close():
+        if state["bar"] is not None:
+            state["bar"].close()
+
+    return progress, close
+
+
+def run_solve(args) -> int:
+    from pathlib import Path
+
+    from ..nlp.registry import load_problem
+
+    lp = load_problem(args.problem)
+    out = Path(args.out) if args.out else Path("out") / Path(args.problem).stem
+    progress, close = _progress(args.quiet)
+    if not args.quiet:
+        print(f"kneeopt solve: {lp.kind.name} problem {args.problem}", file=sys.stderr)
+    try:
+        report = lp.kind.run(lp.spec, out, progress)
+    finally:
+        if close:
+            close()
+    if not args.quiet:
+        for line in report.lines:
+            print(line)
+        for f in report.files:
+            print(f"wrote {f}")
+    if not report.success:
+        print(f"kneeopt solve: the solve failed: {report.status}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def run_sensitivity(args) -> int:
+    from ..nlp.estimation import load_estimation
+    from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
+
+    spec = load_estimation(args.problem)
+    res = sensitivity_analysis(spec, delta_mm=args.delta_mm, against_nominal=args.against_nominal)
+    for f in write_sensitivity(res, args.out):
+        print(f"wrote {f}")
+    for row in res.rows[:5]:
+        print(f"{row.parameter:>8}: sigma {row.sigma_percent:.4g} %  {row.note}")
+    print("singular values: " + ", ".join(f"{s:.3g}" for s in res.singular_values))
+    return 0
+
+
+def run_centre(args) -> int:
+    from ..kinematics.centre import joint_centre, write_centre
+    from ..motion import Motion
+
+    motion = Motion.from_csv(args.motion)
+    res = joint_centre(motion, check=not args.no_check)
+    for f in write_centre(res, args.out):
+        print(f"wrote {f}")
+    for line in res.lines():
+        print(line)
+    return 0

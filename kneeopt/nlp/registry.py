@@ -1,0 +1,248 @@
+"""Problem files (TOML) and the registry of problem kinds.
+
+A problem file is TOML with a top-level ``kind``; ``kneeopt solve FILE --out DIR`` reads it,
+looks the kind up here and lets the kind build, solve and write its outputs. Values a person
+types are in mm and degrees; keys are checked against what the kind accepts, and errors name
+the file, the key and what is valid (:class:`ProblemFileError`).
+
+How to add a problem kind
+-------------------------
+1. Subclass :class:`ProblemKind` in a module of your own, with ``name = 'mykind'`` and two
+   methods: ``load(table, source)`` reads and validates the file (``table`` is a
+   :class:`Table`; use ``table.require``/``table.get``/``table.table`` and finish every table
+   with ``table.done()`` so unknown keys are refused) and returns any object describing the
+   problem; ``run(spec, out_dir, progress)`` builds the NLP (usually a
+   :class:`~kneeopt.nlp.problem.Problem` given to :func:`~kneeopt.nlp.problem.build_nlp` and
+   :func:`~kneeopt.nlp.problem.solve_nlp`), writes its files through :mod:`kneeopt.io.files`
+   (atomic) and returns a :class:`RunReport`.
+2. Register an instance with :func:`register_kind` at import time, and add the module's
+   dotted name to :data:`KIND_MODULES` so the CLI imports it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import DataError
+
+#: modules that register problem kinds when imported
+KIND_MODULES = ["kneeopt.nlp.estimation"]
+
+_KINDS: dict = {}
+
+
+class ProblemFileError(DataError):
+    """A problem file that cannot be used: names the file and the key, lists what is valid."""
+
+
+_MISSING = object()
+
+
+class Table:
+    """A TOML table with its dotted path, for validated reading.
+
+    Every read records the key; :meth:`done` refuses keys that were never read.
+    """
+
+    def __init__(self, data: dict, source: Path, path: str = ""):
+        self.data = data
+        self.source = Path(source)
+        self.path = path
+        self._read: set[str] = set()
+        self._allowed: set[str] = set()
+
+    def key(self, k: str) -> str:
+        return f"{self.path}.{k}" if self.path else k
+
+    def fail(self, key: str, message: str):
+        raise ProblemFileError(f"{self.source}: key '{self.key(key)}': {message}")
+
+    def __contains__(self, k: str) -> bool:
+        self._allowed.add(k)
+        return k in self.data
+
+    def get(self, k: str, types=None, default=_MISSING, choices=None):
+        """Value of key ``k`` (checked against ``types`` and ``choices``), or ``default``."""
+        self._allowed.add(k)
+        if k not in self.data:
+            if default is _MISSING:
+                self.fail(k, "missing")
+            return default
+        self._read.add(k)
+        v = self.data[k]
+        if types is not None:
+            tt = types if isinstance(types, tuple) else (types,)
+            if float in tt and isinstance(v, int) and not isinstance(v, bool):
+                v = float(v)
+            if not isinstance(v, tt) or (isinstance(v, bool) and bool not in tt):
+                names = " or ".join(t.__name__ for t in tt)
+                self.fail(k, f"must be {names}, got {type(v).__name__} {v!r}")
+        if choices is not None and v not in choices:
+            self.fail(k, f"'{v}' is not valid; valid: {', '.join(map(str, choices))}")
+        return v
+
+    def require(self, k: str, types=None, choices=None):
+        return self.get(k, types, _MISSING, choices)
+
+    def number(self, k: str, default=_MISSING, minimum=None, maximum=None) -> float:
+        v = self.get(k, (int, float), default)
+        if v is default and default is not _MISSING:
+            return v
+        v = float(v)
+        if v != v or v in (float("inf"), float("-inf")):
+            self.fail(k, "must be a finite number")
+        if minimum is not None and v < minimum:
+            self.fail(k, f"{v:g} is below the minimum {minimum:g}")
+        if maximum is not None and v > maximum:
+            self.fail(k, f"{v:g} is above the maximum {maximum:g}")
+        return v
+
+    def numbers(self, k: str, default=_MISSING) -> list[float]:
+        v = self.get(k, list, default)
+        if v is default and default is not _MISSING:
+            return v
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                self.fail(k, f"entry {i} ({x!r}) is not a number")
+            out.append(float(x))
+        return out
+
+    def table(self, k: str, required: bool = False) -> Table:
+        self._allowed.add(k)
+        if k not in self.data:
+            if required:
+                self.fail(k, "missing table")
+            return Table({}, self.source, self.key(k))
+        self._read.add(k)
+        v = self.data[k]
+        if not isinstance(v, dict):
+            self.fail(k, f"must be a table, got {type(v).__name__}")
+        return Table(v, self.source, self.key(k))
+
+    def keys(self) -> list[str]:
+        return list(self.data)
+
+    def take_all(self):
+        """Mark every key as read (for tables whose keys are names, e.g. per-parameter bounds)."""
+        self._read.update(self.data)
+        self._allowed.update(self.data)
+
+    def done(self) -> None:
+        """Refuse any key that was not read."""
+        extra = [k for k in self.data if k not in self._read]
+        if extra:
+            valid = sorted(self._allowed)
+            self.fail(extra[0], f"unknown key; valid here: {', '.join(valid) if valid else '(none)'}")
+
+    def path_value(self, k: str, default=_MISSING) -> Path | None:
+        """A file path: relative to the problem file, or ``shared:REL`` for the real-data folder
+        (``$KNEEOPT_SHARED_DATA/REL``, else ``../shared/data/REL`` next to the project, the
+        project being the parent of the problem file's folder)."""
+        v = self.get(k, str, default)
+        if v is default and default is not _MISSING:
+            return v
+        if v.startswith("shared:"):
+            rel = v[len("shared:"):].lstrip("/")
+            env = os.environ.get("KNEEOPT_SHARED_DATA")
+            base = Path(env) if env else self.source.resolve().parent.parent.parent / "shared" / "data"
+            return base / rel
+        p = Path(v)
+        return p if p.is_absolute() else (self.source.parent / p)
+
+
+@dataclass
+class RunReport:
+    """What a kind's ``run`` returns: ``status`` ('solved' or the failure in words), the files
+    written, and lines for the terminal."""
+
+    status: str
+    files: list = field(default_factory=list)
+    lines: list = field(default_factory=list)
+    result: object = None
+
+    @property
+    def success(self) -> bool:
+        return self.status == "solved"
+
+
+class ProblemKind:
+    """Base of a problem kind (see the module docstring)."""
+
+    name: str = ""
+
+    def load(self, table: Table, source: Path):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def run(self, spec, out_dir: Path, progress=None) -> RunReport:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+def register_kind(kind: ProblemKind) -> ProblemKind:
+    """Register a problem kind under ``kind.name`` (refuses a second kind with the same name)."""
+    if not kind.name:
+        raise ValueError("a problem kind needs a name")
+    old = _KINDS.get(kind.name)
+    if old is not None and type(old) is not type(kind):
+        raise ValueError(f"problem kind '{kind.name}' is already registered by {type(old).__name__}")
+    _KINDS[kind.name] = kind
+    return kind
+
+
+def _import_kinds():
+    for m in KIND_MODULES:
+        importlib.import_module(m)
+
+
+def registered_kinds() -> list[str]:
+    _import_kinds()
+    return sorted(_KINDS)
+
+
+def get_kind(name: str) -> ProblemKind:
+    _import_kinds()
+    try:
+        return _KINDS[name]
+    except KeyError:
+        from ..errors import UnknownNameError
+
+        raise UnknownNameError("problem kind", name, sorted(_KINDS)) from None
+
+
+@dataclass
+class LoadedProblem:
+    kind: ProblemKind
+    spec: object
+    source: Path
+
+
+def read_problem_table(path) -> Table:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ProblemFileError(f"{path}: cannot read problem file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{path}: not valid TOML ({exc})") from None
+    return Table(data, path)
+
+
+def load_problem(path) -> LoadedProblem:
+    """Read and validate a problem file; the kind is the file's top-level ``kind``."""
+    t = read_problem_table(path)
+    _import_kinds()
+    kind_name = t.require("kind", str, choices=sorted(_KINDS))
+    kind = _KINDS[kind_name]
+    spec = kind.load(t, t.source)
+    t.done()
+    return LoadedProblem(kind, spec, t.source)
+
+
+def run_problem(path, out_dir, progress=None) -> RunReport:
+    """Load, solve and write the outputs of a problem file (any registered kind)."""
+    lp = load_problem(path)
+    return lp.kind.run(lp.spec, Path(out_dir), progress)
