@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 
 def register(sub) -> None:
     p = sub.add_parser("solve", help="solve a problem file (any registered kind)",
@@ -96,13 +98,48 @@ def run_sensitivity(args) -> int:
 
 
 def run_centre(args) -> int:
-    from ..kinematics.centre import joint_centre, write_centre
+    from pathlib import Path
+
+    from ..io.files import atomic_write_json, atomic_write_text
+    from ..kinematics.centre import joint_centre
     from ..motion import Motion
+    from ..units import MM
 
     motion = Motion.from_csv(args.motion)
-    res = joint_centre(motion, check=not args.no_check)
-    for f in write_centre(res, args.out):
+    res = joint_centre(motion)
+    out = Path(args.out)
+    doc = {
+        "motion": str(args.motion),
+        "poses": len(motion),
+        "axes": len(res.axes_fixed.angles),
+        "closed_form_time_s": res.time_s,
+        "centre_fixed_mm": (res.fixed.point / MM).tolist(),
+        "g_fixed_mm": res.fixed.g / MM,
+        "fixed_frame": res.fixed_frame,
+        "centre_moving_mm": (res.moving.point / MM).tolist(),
+        "g_moving_mm": res.moving.g / MM,
+        "moving_frame": res.moving_frame,
+        "centre_fixed_mapped_to_moving_mm": (res.mapped / MM).tolist(),
+    }
+    if not args.no_check:
+        from ..nlp.centre import centre_nlp
+
+        chk = centre_nlp(res.axes_fixed.points, res.axes_fixed.directions)
+        doc["nlp_check"] = {"status": chk.status, "centre_fixed_mm": (chk.point / MM).tolist(), "g_fixed_mm": chk.g / MM,
+                            "difference_mm": float(np.linalg.norm(chk.point - res.fixed.point) / MM),
+                            "time_s": chk.time_s, "iterations": chk.iterations}
+    lines = ["axis,pose_a,pose_b,angle_deg,slide_mm,dir_x,dir_y,dir_z,point_x_mm,point_y_mm,point_z_mm,distance_mm"]
+    ax = res.axes_fixed
+    for k in range(len(ax.angles)):
+        lines.append(",".join([str(k), str(ax.pairs[k, 0]), str(ax.pairs[k, 1]), f"{np.degrees(ax.angles[k]):.12g}",
+                               f"{ax.slides[k] / MM:.12g}"] + [f"{v:.12g}" for v in ax.directions[k]]
+                              + [f"{v / MM:.12g}" for v in ax.points[k]] + [f"{res.fixed.distances[k] / MM:.12g}"]))
+    files = [atomic_write_json(out / "centre.json", doc), atomic_write_text(out / "axes.csv", "\n".join(lines) + "\n")]
+    for f in files:
         print(f"wrote {f}")
-    for line in res.lines():
-        print(line)
+    c, m = doc["centre_fixed_mm"], doc["centre_moving_mm"]
+    print(f"centre in {res.fixed_frame}: ({c[0]:.6f}, {c[1]:.6f}, {c[2]:.6f}) mm, g = {doc['g_fixed_mm']:.3g} mm")
+    print(f"centre in {res.moving_frame}: ({m[0]:.6f}, {m[1]:.6f}, {m[2]:.6f}) mm, g = {doc['g_moving_mm']:.3g} mm")
+    if "nlp_check" in doc:
+        print(f"NLP check: {doc['nlp_check']['status']}, differs by {doc['nlp_check']['difference_mm']:.3g} mm")
     return 0

@@ -335,10 +335,10 @@ def write_estimation(res: EstimationResult, out_dir, figure: bool = True) -> lis
 
 def _offset_mm(res: EstimationResult):
     aux = res.solution.auxiliary
-    keys = [k for k in aux if k.endswith((".offset_x", ".offset_y", ".offset_z"))]
+    keys = {k[-1]: v for k, v in aux.items() if k.endswith((".offset_x", ".offset_y", ".offset_z"))}
     if not keys:
         return None
-    return np.array([aux[k] for k in sorted(keys)])
+    return np.array([keys.get(a, 0.0) for a in "xyz"])
 
 
 # --------------------------------------------------------------------------- the TOML kind

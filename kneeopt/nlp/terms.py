@@ -142,7 +142,8 @@ class GroodSuntayTerm(ResidualTerm):
         offset = None
         if self.translation_offset == "free":
             b = self.offset_bound_mm
-            offset = {k: ctx.add_variable(f"{self.name}.offset_{k[1]}", -b, b, 0.0, "mm") / MM for k in ("px", "py", "pz")}
+            offset = {k: ctx.add_variable(f"{self.name}.offset_{k[1]}", -b, b, 0.0, "mm")
+                      for k in ("px", "py", "pz") if k in self.weights}
         n = len(idx)
         residual, errors, units = [], {}, {}
         model = {k: [] for k in GS_QUANTITIES}
