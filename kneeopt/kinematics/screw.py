@@ -104,21 +104,27 @@ def successive_screw_axes(motion, frame: str = "fixed", min_angle: float = 1e-6)
     if frame not in ("fixed", "moving"):
         raise DataError(f"frame '{frame}' is not valid; valid: fixed, moving")
     poses = motion.poses if frame == "fixed" else inverse_pose(motion.poses)
-    rows, pairs = [], []
-    for i in range(len(poses) - 1):
-        try:
-            s = screw_axis(poses[i], poses[i + 1])
-        except DataError:
-            continue
-        if s.angle < min_angle:
-            continue
-        rows.append(s)
-        pairs.append((i, i + 1))
-    if not rows:
+    if len(poses) < 2:
+        raise DataError("a motion with fewer than two poses has no displacements")
+    D = np.einsum("nij,njk->nik", poses[1:], inverse_pose(poses[:-1]))  # T_b T_a^-1, vectorised
+    R, t = D[:, :3, :3], D[:, :3, 3]
+    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    tr = np.trace(R, axis1=1, axis2=2)
+    angle = np.arctan2(np.linalg.norm(w, axis=1) / 2.0, (tr - 1.0) / 2.0)
+    keep = np.flatnonzero(angle >= max(min_angle, 1e-9))
+    if keep.size == 0:
         raise DataError("the motion has no displacement with a rotation: no screw axes")
-    return ScrewAxes(np.array([r.direction for r in rows]), np.array([r.point for r in rows]),
-                     np.array([r.moment for r in rows]), np.array([r.angle for r in rows]),
-                     np.array([r.slide for r in rows]), np.array(pairs), frame)
+    near_pi = 1.0 + tr[keep] <= 1e-6
+    b = w[keep] / np.where(near_pi, 1.0, 1.0 + tr[keep])[:, None]
+    for k in np.flatnonzero(near_pi):  # rare: half a turn, use the general routine
+        i = keep[k]
+        b[k] = screw_axis(poses[i], poses[i + 1]).rodrigues
+    bb = np.einsum("ni,ni->n", b, b)
+    tk = t[keep]
+    point = np.cross(b, tk - np.cross(b, tk)) / (2.0 * bb)[:, None]
+    u = b / np.sqrt(bb)[:, None]
+    return ScrewAxes(u, point, np.cross(point, u), angle[keep], np.einsum("ni,ni->n", tk, u),
+                     np.column_stack([keep, keep + 1]), frame)
 
 
 class ClosestPoint(NamedTuple):
@@ -152,10 +158,11 @@ def point_closest_to_lines(points, directions) -> ClosestPoint:
     P = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
     A = P.sum(axis=0)
     b = np.einsum("nij,nj->i", P, p)
-    cond = float(np.linalg.cond(A))
+    ev = np.linalg.eigvalsh(A)
+    cond = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
     if not np.isfinite(cond) or cond > 1e12:
         raise DataError(f"the lines are (nearly) parallel: the closest point is not determined (condition {cond:.3g})")
     x = np.linalg.solve(A, b)
     r = np.einsum("nij,nj->ni", P, x[None] - p)
-    dist = np.linalg.norm(r, axis=1)
+    dist = np.sqrt(np.einsum("ni,ni->n", r, r))
     return ClosestPoint(x, float(np.sqrt(np.sum(dist * dist))), dist, cond)
