@@ -37,7 +37,7 @@ def centre_nlp(points, directions) -> CentreNLP:
         r = ca.DM(P) @ (x - ca.DM(pj))
         f += ca.dot(r, r)
     t0 = time.perf_counter()
-    solver = ca.nlpsol("centre", "ipopt", {"x": x, "f": f}, {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-14},
+    solver = ca.nlpsol("centre", "ipopt", {"x": x, "f": f}, {"ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-10},
                                                              "print_time": False})
     sol = solver(x0=p.mean(axis=0))
     dt = time.perf_counter() - t0

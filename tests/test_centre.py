@@ -1,0 +1,83 @@
+"""Finite screw axes and the joint centre (seed Eq. 2.20): closed form against known centres and the NLP."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kneeopt.cli import main
+from kneeopt.errors import DataError
+from kneeopt.kinematics.centre import joint_centre
+from kneeopt.kinematics.screw import point_closest_to_lines, screw_axis
+from kneeopt.kinematics.spatial import axis_angle_to_matrix, make_pose
+from kneeopt.motion import Motion
+from kneeopt.nlp.centre import centre_nlp
+from kneeopt.units import MM
+
+
+def spherical_motion(rng, c_fixed, c_moving, n=12):
+    poses = []
+    for _ in range(n):
+        R = axis_angle_to_matrix(rng.normal(size=3), rng.uniform(0.1, 1.2))
+        poses.append(make_pose(R, c_fixed - R @ c_moving))  # c_moving lands on c_fixed
+    return Motion(np.array(poses), fixed_frame="tibia", moving_frame="femur")
+
+
+def test_screw_axis_reproduces_the_displacement(rng):
+    for _ in range(20):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        phi = rng.uniform(0.05, 3.0)
+        c = rng.normal(size=3) * 0.05
+        s_ = rng.normal() * 0.01
+        R = axis_angle_to_matrix(u, phi)
+        D = make_pose(R, c - R @ c + s_ * u)  # rotation about the line through c, slide along it
+        T_a = make_pose(axis_angle_to_matrix(rng.normal(size=3), 0.7), rng.normal(size=3) * 0.02)
+        ax = screw_axis(T_a, D @ T_a)
+        assert np.allclose(ax.direction, u, atol=1e-9) and abs(ax.angle - phi) < 1e-9
+        assert abs(ax.slide - s_) < 1e-12
+        assert np.linalg.norm(np.cross(ax.point - c, u)) < 1e-12  # the point is on the axis
+        assert abs(ax.point @ u) < 1e-12  # and nearest the origin
+
+
+def test_centre_of_spherical_motion_to_1e6_mm(rng):
+    cf = np.array([-3.0, 20.0, -10.0]) * MM
+    cm = np.array([-3.1, 0.4, -6.9]) * MM
+    res = joint_centre(spherical_motion(rng, cf, cm))
+    assert np.linalg.norm(res.fixed.point - cf) / MM < 1e-6
+    assert np.linalg.norm(res.moving.point - cm) / MM < 1e-6
+    assert np.linalg.norm(res.mapped - cm) / MM < 1e-6
+    assert res.fixed.g / MM < 1e-6
+
+
+def test_closed_form_equals_nlp(rng):
+    p = rng.normal(size=(8, 3)) * 0.02
+    d = rng.normal(size=(8, 3))
+    cf = point_closest_to_lines(p, d)
+    chk = centre_nlp(p, d)
+    assert chk.status == "solved"
+    assert np.linalg.norm(chk.point - cf.point) < 1e-12
+    assert abs(chk.g - cf.g) < 1e-12
+    # and it is a minimum: moving away increases g
+    for _ in range(5):
+        x = cf.point + rng.normal(size=3) * 1e-4
+        dd = d / np.linalg.norm(d, axis=1, keepdims=True)
+        r = (x - p) - np.einsum("ni,ni->n", x - p, dd)[:, None] * dd
+        assert np.sqrt((r * r).sum()) > cf.g
+
+
+def test_parallel_lines_are_refused():
+    with pytest.raises(DataError, match="parallel"):
+        point_closest_to_lines(np.eye(3), np.tile([0.0, 0.0, 1.0], (3, 1)))
+
+
+def test_cli_centre(tmp_path, rng):
+    m = spherical_motion(rng, np.array([0.01, 0.02, 0.0]), np.array([0.0, 0.0, 0.005]))
+    m.to_csv(tmp_path / "m.csv")
+    assert main(["centre", str(tmp_path / "m.csv"), "--out", str(tmp_path / "c")]) == 0
+    doc = json.loads((tmp_path / "c" / "centre.json").read_text())
+    assert np.allclose(doc["centre_fixed_mm"], [10.0, 20.0, 0.0], atol=1e-6)
+    assert np.allclose(doc["centre_moving_mm"], [0.0, 0.0, 5.0], atol=1e-6)
+    assert doc["nlp_check"]["status"] == "solved"
