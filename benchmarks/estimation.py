@@ -150,6 +150,36 @@ def centre_benchmark(spec, seed):
     return t_closed, res.fixed.g, t_ea, de.fun, np.linalg.norm(de.x * MM - res.fixed.point) / MM
 
 
+def bridge_benchmark(spec, built, reps=500):
+    """One objective + gradient + constraint Jacobian with the CasADi twin, against what a Pinocchio
+    callback would need for the same derivatives: the model rebuilt for each of 1 + p parameter values
+    (finite differences in the parameters) and kinematics with Jacobians at every sample."""
+    import pinocchio as pin
+
+    f, g, jg = built.function("f"), built.function("grad_f"), built.function("jac_g")
+    x = built.x0
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        f(x)
+        g(x)
+        jg(x)
+    t_twin = (time.perf_counter() - t0) / reps
+    mech, Q = spec.mechanism, built.configurations(x)
+    names = [fp.name for fp in spec.free]
+    t0 = time.perf_counter()
+    n = 20
+    for _ in range(n):
+        for k in range(len(names) + 1):
+            m = mech.with_parameters({names[k % len(names)]: mech.value(names[k % len(names)]) + 1e-7})
+            model = m.pinocchio.model
+            data = model.createData()
+            for q in Q:
+                pin.computeJointJacobians(model, data, q)
+                pin.updateFramePlacements(model, data)
+    t_cb = (time.perf_counter() - t0) / n
+    return t_twin, t_cb
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problem", default=str(ROOT / "problems" / "ciszkiewicz2014_estimate20.toml"))
@@ -177,6 +207,10 @@ def main(argv=None):
           f"total {ipopt_total:.3f} s")
     exact_ipopt = exact_objective(spec, sol.parameters)
     print(f"IPOPT parameters scored by the exact objective: {exact_ipopt:.3e}")
+
+    t_twin, t_cb = bridge_benchmark(spec, built)
+    print(f"bridge: twin objective+gradient+constraint Jacobian {t_twin * 1e6:.0f} us; a Pinocchio callback's "
+          f"kinematics alone for the same derivatives {t_cb * 1e3:.2f} ms ({t_cb / t_twin:.0f} times more)")
 
     dt, fbest, x, state, nfev = run_baseline(spec, args.time_limit, args.generations, args.stall, args.seed, args.popsize)
     xs = {n: v * 1e-3 for n, v in x.items()}
