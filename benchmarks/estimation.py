@@ -128,16 +128,21 @@ def centre_benchmark(spec, seed):
     from kneeopt.units import MM
 
     motion = spec.reference
-    from kneeopt.kinematics.screw import point_closest_to_lines
+    from kneeopt.kinematics.screw import closest_point_to_lines
 
     res = joint_centre(motion)
     reps = 200
     t0 = time.perf_counter()
     for _ in range(reps):  # the fixed-frame centre: screw axes and the closest point
-        a = successive_screw_axes(motion, "fixed")
-        point_closest_to_lines(a.points, a.directions)
+        a = successive_screw_axes(motion, frame="fixed")
+        closest_point_to_lines(a.points, a.directions)
+    t_axes_point = (time.perf_counter() - t0) / reps
+    ax = successive_screw_axes(motion, frame="fixed")
+    ax = ax._replace(points=ax.points[ax.defined], directions=ax.directions[ax.defined])
+    t0 = time.perf_counter()
+    for _ in range(reps):  # the closest point alone, given the axes (what the search is given)
+        closest_point_to_lines(ax.points, ax.directions)
     t_closed = (time.perf_counter() - t0) / reps
-    ax = successive_screw_axes(motion, "fixed")
     P = np.eye(3)[None] - ax.directions[:, :, None] * ax.directions[:, None, :]
 
     def g(x_mm):
@@ -147,7 +152,7 @@ def centre_benchmark(spec, seed):
     t0 = time.perf_counter()
     de = differential_evolution(g, [(-100, 100)] * 3, seed=seed, tol=1e-14, atol=0, maxiter=5000, polish=False)
     t_ea = time.perf_counter() - t0
-    return t_closed, res.fixed.g, t_ea, de.fun, np.linalg.norm(de.x * MM - res.fixed.point) / MM
+    return t_closed, t_axes_point, res.fixed.g, t_ea, de.fun, np.linalg.norm(de.x * MM - res.fixed.point) / MM
 
 
 def bridge_benchmark(spec, built, reps=500):
@@ -218,9 +223,10 @@ def main(argv=None):
     print(f"baseline (differential evolution): {state['gen']} generations, {nfev} evaluations, stopped by "
           f"{state['why']}; {dt:.1f} s; its own objective {fbest:.3e}, exact objective {exact_base:.3e}")
 
-    tc, gc, te, ge, dx = centre_benchmark(spec, args.seed)
-    print(f"centre: closed form {tc * 1e6:.1f} us (g = {gc:.3e} m), evolutionary search {te:.3f} s "
-          f"(g = {ge:.3e} m, {dx:.2e} mm from the closed form): {te / tc:.0f} times slower")
+    tc, ta, gc, te, ge, dx = centre_benchmark(spec, args.seed)
+    print(f"centre from the same screw axes: closed form {tc * 1e6:.1f} us (g = {gc:.3e} m), evolutionary search "
+          f"{te:.3f} s (g = {ge:.3e} m, {dx:.2e} mm from the closed form): {te / tc:.0f} times slower; "
+          f"screw axes and closed form together {ta * 1e6:.0f} us ({te / ta:.0f} times)")
     print(f"speed-up of IPOPT over the baseline: {dt / ipopt_total:.0f}")
     print(f"ipopt_s={ipopt_total:.4f} ipopt_objective={exact_ipopt:.3e} baseline_s={dt:.2f} baseline_objective={exact_base:.3e}")
 

@@ -10,7 +10,7 @@ import pytest
 from kneeopt.cli import main
 from kneeopt.errors import DataError
 from kneeopt.kinematics.centre import joint_centre
-from kneeopt.kinematics.screw import point_closest_to_lines, screw_axis
+from kneeopt.kinematics.screw import closest_point_to_lines, displacement, screw_axis
 from kneeopt.kinematics.spatial import axis_angle_to_matrix, make_pose
 from kneeopt.motion import Motion
 from kneeopt.nlp.centre import centre_nlp
@@ -35,9 +35,9 @@ def test_screw_axis_reproduces_the_displacement(rng):
         R = axis_angle_to_matrix(u, phi)
         D = make_pose(R, c - R @ c + s_ * u)  # rotation about the line through c, slide along it
         T_a = make_pose(axis_angle_to_matrix(rng.normal(size=3), 0.7), rng.normal(size=3) * 0.02)
-        ax = screw_axis(T_a, D @ T_a)
+        ax = screw_axis(displacement(T_a, D @ T_a))
         assert np.allclose(ax.direction, u, atol=1e-9) and abs(ax.angle - phi) < 1e-9
-        assert abs(ax.slide - s_) < 1e-12
+        assert abs(ax.translation - s_) < 1e-12
         assert np.linalg.norm(np.cross(ax.point - c, u)) < 1e-12  # the point is on the axis
         assert abs(ax.point @ u) < 1e-12  # and nearest the origin
 
@@ -55,7 +55,7 @@ def test_centre_of_spherical_motion_to_1e6_mm(rng):
 def test_closed_form_equals_nlp(rng):
     p = rng.normal(size=(8, 3)) * 0.02
     d = rng.normal(size=(8, 3))
-    cf = point_closest_to_lines(p, d)
+    cf = closest_point_to_lines(p, d)
     chk = centre_nlp(p, d)
     assert chk.status == "solved"
     assert np.linalg.norm(chk.point - cf.point) < 1e-12
@@ -68,9 +68,10 @@ def test_closed_form_equals_nlp(rng):
         assert np.sqrt((r * r).sum()) > cf.g
 
 
-def test_parallel_lines_are_refused():
-    with pytest.raises(DataError, match="parallel"):
-        point_closest_to_lines(np.eye(3), np.tile([0.0, 0.0, 1.0], (3, 1)))
+def test_motion_without_rotation_has_no_centre():
+    m = Motion(np.tile(np.eye(4), (3, 1, 1)))
+    with pytest.raises(DataError):
+        joint_centre(m)
 
 
 def test_cli_centre(tmp_path, rng):

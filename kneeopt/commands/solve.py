@@ -111,7 +111,7 @@ def run_centre(args) -> int:
     doc = {
         "motion": str(args.motion),
         "poses": len(motion),
-        "axes": len(res.axes_fixed.angles),
+        "axes": int(res.axes_fixed.defined.sum()),
         "closed_form_time_s": res.time_s,
         "centre_fixed_mm": (res.fixed.point / MM).tolist(),
         "g_fixed_mm": res.fixed.g / MM,
@@ -124,15 +124,16 @@ def run_centre(args) -> int:
     if not args.no_check:
         from ..nlp.centre import centre_nlp
 
-        chk = centre_nlp(res.axes_fixed.points, res.axes_fixed.directions)
+        d = res.axes_fixed.defined
+        chk = centre_nlp(res.axes_fixed.points[d], res.axes_fixed.directions[d])
         doc["nlp_check"] = {"status": chk.status, "centre_fixed_mm": (chk.point / MM).tolist(), "g_fixed_mm": chk.g / MM,
                             "difference_mm": float(np.linalg.norm(chk.point - res.fixed.point) / MM),
                             "time_s": chk.time_s, "iterations": chk.iterations}
     lines = ["axis,pose_a,pose_b,angle_deg,slide_mm,dir_x,dir_y,dir_z,point_x_mm,point_y_mm,point_z_mm,distance_mm"]
     ax = res.axes_fixed
-    for k in range(len(ax.angles)):
+    for k in np.flatnonzero(ax.defined):
         lines.append(",".join([str(k), str(ax.pairs[k, 0]), str(ax.pairs[k, 1]), f"{np.degrees(ax.angles[k]):.12g}",
-                               f"{ax.slides[k] / MM:.12g}"] + [f"{v:.12g}" for v in ax.directions[k]]
+                               f"{ax.translations[k] / MM:.12g}"] + [f"{v:.12g}" for v in ax.directions[k]]
                               + [f"{v / MM:.12g}" for v in ax.points[k]] + [f"{res.fixed.distances[k] / MM:.12g}"]))
     files = [atomic_write_json(out / "centre.json", doc), atomic_write_text(out / "axes.csv", "\n".join(lines) + "\n")]
     for f in files:

@@ -1,8 +1,8 @@
 """The joint centre of a motion from its finite screw axes (seed 000 section 2.3, Eq. 2.20).
 
 For a spherical motion every screw axis of a displacement passes through the centre, in
-the fixed frame; seen from the moving body (the inverse motion) they pass through the same
-material point. :func:`joint_centre` returns the closed-form point closest to the axes in both
+the fixed frame; the displacements seen in the moving frame (``inv(T_i) T_j``) have axes through
+the same material point in moving coordinates. :func:`joint_centre` returns the closed-form point closest to the axes in both
 frames, with ``g`` of Eq. 2.20.
 """
 
@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .screw import ClosestPoint, ScrewAxes, point_closest_to_lines, successive_screw_axes
+from .screw import LinesPoint, ScrewAxes, closest_point_to_lines, successive_screw_axes
 
 
 class CentreResult(NamedTuple):
@@ -21,9 +21,9 @@ class CentreResult(NamedTuple):
 
     Attributes
     ----------
-    fixed, moving : ClosestPoint
+    fixed, moving : LinesPoint
         The point [m] in the fixed frame (from the moving body's axes) and in the moving frame
-        (from the fixed body's axes seen from the moving body), with ``g`` [m].
+        (from the displacements in the moving frame), with ``g`` [m].
     axes_fixed, axes_moving : ScrewAxes
     mapped : (3,) array
         The fixed-frame point mapped into the moving frame by each pose, averaged [m]
@@ -33,8 +33,8 @@ class CentreResult(NamedTuple):
     fixed_frame, moving_frame : str
     """
 
-    fixed: ClosestPoint
-    moving: ClosestPoint
+    fixed: LinesPoint
+    moving: LinesPoint
     axes_fixed: ScrewAxes
     axes_moving: ScrewAxes
     mapped: np.ndarray
@@ -46,10 +46,10 @@ class CentreResult(NamedTuple):
 def joint_centre(motion) -> CentreResult:
     """Closed-form joint centre of a motion (poses ``T_fixed_moving``) in both frames."""
     t0 = time.perf_counter()
-    af = successive_screw_axes(motion, "fixed")
-    am = successive_screw_axes(motion, "moving")
-    cf = point_closest_to_lines(af.points, af.directions)
-    cm = point_closest_to_lines(am.points, am.directions)
+    af = successive_screw_axes(motion, frame="fixed")
+    am = successive_screw_axes(motion, frame="moving")
+    cf = closest_point_to_lines(af.points, af.directions)
+    cm = closest_point_to_lines(am.points, am.directions)
     dt = time.perf_counter() - t0
     R, p = motion.rotations, motion.translations
     mapped = np.einsum("nji,nj->ni", R, cf.point[None] - p).mean(axis=0)

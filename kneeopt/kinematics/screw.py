@@ -1,11 +1,14 @@
-"""Finite screw axes of rigid displacements (Rodrigues / Pluecker) and the point closest to lines.
+"""Finite screw axes of displacements and the point closest to a set of lines.
 
-Seed 000 section 2.3 finds the spherical pair's centre A3 as the point closest to the screw
-axes of successive displacements, Eq. 2.20 ``g = sqrt(sum_j l_j^2)`` with ``l_j`` the point's
-distance from axis j, which the seed minimised with an evolutionary algorithm. The minimiser
-of ``g`` is the solution of a 3x3 linear system, :func:`point_closest_to_lines`.
+A displacement ``D`` (4, 4) moves a point ``x`` to ``D @ x``. Its screw axis
+(seed 001 section 3.2.1-3.2.3, Chasles) is the line ``point + lambda * direction``
+about which ``D`` rotates by ``angle`` [rad] while sliding ``translation`` [m]
+along ``direction``. The Pluecker coordinates of the axis are
+``(direction, moment)`` with ``moment = point x direction``.
 
-Poses are ``T_fixed_moving`` (4, 4), lengths in metres, angles in radians.
+For a motion with poses ``T_fixed_moving[i]`` the displacement of the moving body
+from pose i to pose j, seen in the fixed frame, is ``T[j] @ inv(T[i])``; seen in
+the moving body's frame at pose i it is ``inv(T[i]) @ T[j]``.
 """
 
 from __future__ import annotations
@@ -17,152 +20,193 @@ import numpy as np
 from ..errors import DataError
 from .spatial import inverse_pose
 
+#: below this rotation [rad] a displacement is treated as a pure translation (axis undefined)
+MIN_ANGLE = 1e-9
+
 
 class ScrewAxis(NamedTuple):
-    """The screw of a displacement ``x' = R x + t``.
+    """Finite screw axis of one displacement.
 
-    Attributes
-    ----------
-    direction : (3,) unit vector of the axis (rotation by ``angle`` >= 0 about it, right hand)
-    point : (3,) the axis point closest to the origin [m]
-    moment : (3,) Pluecker moment ``point x direction`` [m]
-    angle : float [rad], in [0, pi]
-    slide : float
-        Translation along the axis [m].
-    rodrigues : (3,) Rodrigues vector ``tan(angle/2) direction``
+    direction : (3,) unit vector s (the rotation axis, Eq. 3.46, oriented so that angle >= 0)
+    point : (3,) [m] point of the axis closest to the origin (NaN for a pure translation)
+    angle : float [rad] rotation about the axis, in [0, pi]
+    translation : float [m] slide along the axis, k = t . s (Eq. 3.40)
+    defined : bool, False when angle < MIN_ANGLE (then direction is the translation's direction)
     """
 
     direction: np.ndarray
     point: np.ndarray
-    moment: np.ndarray
     angle: float
-    slide: float
-    rodrigues: np.ndarray
+    translation: float
+    defined: bool
+
+    @property
+    def moment(self) -> np.ndarray:
+        """(3,) Pluecker moment ``point x direction`` [m] (Eq. 3.51)."""
+        return np.cross(self.point, self.direction)
+
+    @property
+    def rodrigues(self) -> np.ndarray:
+        """(3,) Rodrigues vector ``tan(angle / 2) * direction``."""
+        return np.tan(self.angle / 2.0) * self.direction
+
+    @property
+    def pitch(self) -> float:
+        """Translation per radian [m/rad] (inf for a pure translation)."""
+        return self.translation / self.angle if self.angle > 0 else np.inf
 
 
-def screw_axis(T_a: np.ndarray, T_b: np.ndarray) -> ScrewAxis:
-    """Finite screw axis of the displacement from pose ``T_a`` to pose ``T_b`` (both ``T_fixed_moving``).
+def rotation_axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix (Eq. 3.46-3.49).
 
-    The displacement ``D = T_b T_a^-1`` moves the moving body's points, in fixed-frame
-    coordinates, from where they are at ``a`` to where they are at ``b``. The axis is found with
-    the Rodrigues vector ``b = tan(phi/2) u`` (Fenton and Shi 1990): for ``phi < pi``,
-    ``b = vee(R - R^T) / (1 + tr R)`` and the axis point nearest the origin is
-    ``(b x (t - b x t)) / (2 b.b)``.
-
-    Raises
-    ------
-    DataError
-        When the displacement is (numerically) a pure translation: its axis is not defined.
+    Near pi, where Eq. 3.46 loses precision, the axis comes from the symmetric part.
     """
-    D = np.asarray(T_b, dtype=float) @ inverse_pose(T_a)
-    R, t = D[:3, :3], D[:3, 3]
+    R = np.asarray(R, float)
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    tr = np.trace(R)
-    angle = float(np.arctan2(np.linalg.norm(w) / 2.0, (tr - 1.0) / 2.0))
-    if angle < 1e-9:
-        raise DataError(f"displacement rotates by {np.degrees(angle):.3g} deg: no finite screw axis")
-    if 1.0 + tr > 1e-6:
-        b = w / (1.0 + tr)
-        u = b / np.linalg.norm(b)
-    else:  # near half a turn: the axis is the eigenvector of R for eigenvalue 1
-        vals, vecs = np.linalg.eigh((R + R.T) / 2.0)
-        u = vecs[:, int(np.argmax(vals))]
-        if u @ w < 0:
-            u = -u
-        b = np.tan(angle / 2.0) * u
-    bb = b @ b
-    point = np.cross(b, t - np.cross(b, t)) / (2.0 * bb)
-    return ScrewAxis(u, point, np.cross(point, u), angle, float(t @ u), b)
+    s = 0.5 * np.linalg.norm(w)
+    c = 0.5 * (np.trace(R) - 1.0)
+    angle = float(np.arctan2(s, c))
+    if s > 1e-6:
+        return w / (2.0 * s), angle
+    if c > 0:  # no rotation: any axis
+        return np.array([0.0, 0.0, 1.0]), angle
+    B = 0.5 * (R + np.eye(3))  # = s s^T at angle pi
+    k = int(np.argmax(np.diag(B)))
+    axis = B[:, k] / np.sqrt(B[k, k])
+    if w @ axis < 0:
+        axis = -axis
+    return axis / np.linalg.norm(axis), angle
+
+
+def screw_axis(D: np.ndarray, min_angle: float = MIN_ANGLE) -> ScrewAxis:
+    """Screw axis of a displacement ``D`` (4, 4).
+
+    The point closest to the origin solves ``(I - R) c = t - k s`` with ``c . s = 0``; in closed
+    form, with the Rodrigues vector ``b = tan(angle/2) s`` of ``R`` (Eq. 3.41 with this ``b``),
+    ``c = b x (t* - b x t*) / (2 b . b)`` where ``t* = t - k s``.
+    """
+    D = np.asarray(D, float)
+    if D.shape != (4, 4):
+        raise DataError(f"a displacement must be a 4x4 matrix, got {D.shape}")
+    R, t = D[:3, :3], D[:3, 3]
+    s, angle = rotation_axis_angle(R)
+    if angle < min_angle:
+        n = np.linalg.norm(t)
+        d = t / n if n > 0 else np.array([0.0, 0.0, 1.0])
+        return ScrewAxis(d, np.full(3, np.nan), angle, float(n), False)
+    k = float(t @ s)
+    t_perp = t - k * s
+    if angle > np.pi - 1e-6:  # b is infinite at pi: c is the half-way point of the perpendicular part
+        c = 0.5 * t_perp
+    else:
+        b = np.tan(angle / 2.0) * s
+        c = np.cross(b, t_perp - np.cross(b, t_perp)) / (2.0 * (b @ b))
+    c = c - (c @ s) * s
+    return ScrewAxis(s, c, angle, k, True)
+
+
+def displacement(T_i: np.ndarray, T_j: np.ndarray, frame: str = "fixed") -> np.ndarray:
+    """Displacement (4, 4) of the moving body from pose ``T_i`` to ``T_j`` (both ``T_fixed_moving``).
+
+    ``frame='fixed'``: ``T_j @ inv(T_i)`` (points in fixed coordinates); ``'moving'``:
+    ``inv(T_i) @ T_j`` (in the moving frame at pose i).
+    """
+    if frame == "fixed":
+        return T_j @ inverse_pose(T_i)
+    if frame == "moving":
+        return inverse_pose(T_i) @ T_j
+    raise DataError(f"unknown frame '{frame}'; valid: fixed, moving")
 
 
 class ScrewAxes(NamedTuple):
-    """Screw axes of successive displacements: arrays (m, 3) and (m,); ``pairs`` (m, 2) the pose indices."""
+    """Screw axes of successive displacements, stacked (m = number of displacements).
+
+    directions : (m, 3); points : (m, 3) [m]; angles : (m,) [rad]; translations : (m,) [m];
+    defined : (m,) bool; pairs : (m, 2) int, the pose indices (i, j) of each displacement.
+    """
 
     directions: np.ndarray
     points: np.ndarray
-    moments: np.ndarray
     angles: np.ndarray
-    slides: np.ndarray
+    translations: np.ndarray
+    defined: np.ndarray
     pairs: np.ndarray
-    frame: str
+
+    @property
+    def moments(self) -> np.ndarray:
+        return np.cross(self.points, self.directions)
 
 
-def successive_screw_axes(motion, frame: str = "fixed", min_angle: float = 1e-6) -> ScrewAxes:
-    """Finite screw axes of the displacements between successive poses of a motion.
+def successive_screw_axes(motion, step: int = 1, frame: str = "fixed", min_angle: float = MIN_ANGLE) -> ScrewAxes:
+    """Screw axes of the displacements from pose i to pose i + step of a :class:`~kneeopt.motion.Motion`
+    (or an (n, 4, 4) array of poses), in the fixed frame (default) or the moving frame."""
+    poses = np.asarray(getattr(motion, "poses", motion), float)
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+        raise DataError(f"poses must have shape (n, 4, 4), got {poses.shape}")
+    if step < 1:
+        raise DataError("step must be at least 1")
+    n = len(poses) - step
+    if n < 1:
+        raise DataError(f"need more than {step} poses for screw axes, got {len(poses)}")
+    axes = [screw_axis(displacement(poses[i], poses[i + step], frame), min_angle) for i in range(n)]
+    return ScrewAxes(
+        np.array([a.direction for a in axes]),
+        np.array([a.point for a in axes]),
+        np.array([a.angle for a in axes]),
+        np.array([a.translation for a in axes]),
+        np.array([a.defined for a in axes]),
+        np.column_stack([np.arange(n), np.arange(n) + step]),
+    )
+
+
+class LinesPoint(NamedTuple):
+    """Point closest to a set of lines.
+
+    point : (3,) [m]; distances : (m,) distance of the point to each line [m];
+    g : sqrt(sum of squared distances) [m] (seed 000 Eq. 2.20);
+    condition : condition number of the normal matrix sum(I - s s^T);
+    ill_conditioned : True when the lines are (nearly) parallel and the point is not determined
+    """
+
+    point: np.ndarray
+    distances: np.ndarray
+    g: float
+    condition: float
+    ill_conditioned: bool
+
+
+def closest_point_to_lines(points, directions, weights=None) -> LinesPoint:
+    """Least-squares point closest to lines ``points[j] + lambda * directions[j]`` in closed form.
+
+    Minimises ``sum_j w_j |(I - s_j s_j^T)(x - p_j)|^2`` by solving the 3x3 normal equations.
 
     Parameters
     ----------
-    motion : Motion
-        Poses ``T_fixed_moving``.
-    frame : {'fixed', 'moving'}
-        'fixed': axes of the moving body in the fixed frame; 'moving': axes of the fixed body's
-        motion seen from the moving body (the same lines, expressed in the moving frame, for a
-        spherical motion).
-    min_angle : float
-        Displacements rotating less than this [rad] are skipped (their axes are not defined).
+    points : (m, 3) a point of each line [m]
+    directions : (m, 3) direction of each line (normalised here)
+    weights : (m,) optional non-negative weights
     """
-    if frame not in ("fixed", "moving"):
-        raise DataError(f"frame '{frame}' is not valid; valid: fixed, moving")
-    poses = motion.poses if frame == "fixed" else inverse_pose(motion.poses)
-    if len(poses) < 2:
-        raise DataError("a motion with fewer than two poses has no displacements")
-    D = np.einsum("nij,njk->nik", poses[1:], inverse_pose(poses[:-1]))  # T_b T_a^-1, vectorised
-    R, t = D[:, :3, :3], D[:, :3, 3]
-    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-    tr = np.trace(R, axis1=1, axis2=2)
-    angle = np.arctan2(np.linalg.norm(w, axis=1) / 2.0, (tr - 1.0) / 2.0)
-    keep = np.flatnonzero(angle >= max(min_angle, 1e-9))
-    if keep.size == 0:
-        raise DataError("the motion has no displacement with a rotation: no screw axes")
-    near_pi = 1.0 + tr[keep] <= 1e-6
-    b = w[keep] / np.where(near_pi, 1.0, 1.0 + tr[keep])[:, None]
-    for k in np.flatnonzero(near_pi):  # rare: half a turn, use the general routine
-        i = keep[k]
-        b[k] = screw_axis(poses[i], poses[i + 1]).rodrigues
-    bb = np.einsum("ni,ni->n", b, b)
-    tk = t[keep]
-    point = np.cross(b, tk - np.cross(b, tk)) / (2.0 * bb)[:, None]
-    u = b / np.sqrt(bb)[:, None]
-    return ScrewAxes(u, point, np.cross(point, u), angle[keep], np.einsum("ni,ni->n", tk, u),
-                     np.column_stack([keep, keep + 1]), frame)
-
-
-class ClosestPoint(NamedTuple):
-    """Point closest to a set of lines: ``point`` (3,) [m], ``g`` (seed Eq. 2.20) [m],
-    ``distances`` (m,) [m] from each line, ``condition`` of the 3x3 system."""
-
-    point: np.ndarray
-    g: float
-    distances: np.ndarray
-    condition: float
-
-
-def point_closest_to_lines(points, directions) -> ClosestPoint:
-    """The point minimising ``g = sqrt(sum_j l_j^2)`` over lines ``(points[j], directions[j])``, in closed form.
-
-    With ``P_j = I - d_j d_j^T`` the projector normal to line j, ``l_j = |P_j (x - p_j)|`` and
-    the minimiser solves ``(sum_j P_j) x = sum_j P_j p_j``.
-
-    Raises
-    ------
-    DataError
-        Fewer than two lines, or all lines parallel (the point is not determined).
-    """
-    p = np.atleast_2d(np.asarray(points, dtype=float))
-    d = np.atleast_2d(np.asarray(directions, dtype=float))
-    if p.shape != d.shape or p.shape[1] != 3:
-        raise DataError(f"need (m, 3) points and directions, got {p.shape} and {d.shape}")
-    if len(p) < 2:
-        raise DataError(f"need at least two lines, got {len(p)}")
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    P = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
-    A = P.sum(axis=0)
-    b = np.einsum("nij,nj->i", P, p)
+    p = np.asarray(points, float)
+    s = np.asarray(directions, float)
+    if p.ndim != 2 or p.shape[1] != 3 or s.shape != p.shape:
+        raise DataError(f"lines need (m, 3) points and directions, got {p.shape} and {s.shape}")
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(s).all(axis=1)
+    if ok.sum() < 2:
+        raise DataError(f"need at least 2 finite lines, got {int(ok.sum())}")
+    norms = np.linalg.norm(s, axis=1)
+    if (norms[ok] < 1e-300).any():
+        raise DataError("a line direction is zero")
+    s = s / np.where(norms > 0, norms, 1.0)[:, None]
+    w = np.ones(len(p)) if weights is None else np.asarray(weights, float)
+    w = np.where(ok, w, 0.0)
+    P = np.eye(3)[None] - np.einsum("mi,mj->mij", np.where(ok[:, None], s, 0.0), np.where(ok[:, None], s, 0.0))
+    A = np.einsum("m,mij->ij", w, P)
+    b = np.einsum("m,mij,mj->i", w, P, np.where(ok[:, None], p, 0.0))
     ev = np.linalg.eigvalsh(A)
-    cond = float(ev[-1] / ev[0]) if ev[0] > 0 else float("inf")
-    if not np.isfinite(cond) or cond > 1e12:
-        raise DataError(f"the lines are (nearly) parallel: the closest point is not determined (condition {cond:.3g})")
-    x = np.linalg.solve(A, b)
-    r = np.einsum("nij,nj->ni", P, x[None] - p)
-    dist = np.sqrt(np.einsum("ni,ni->n", r, r))
-    return ClosestPoint(x, float(np.sqrt(np.sum(dist * dist))), dist, cond)
+    cond = float(ev[-1] / ev[0]) if ev[0] > 0 else np.inf
+    x = np.linalg.lstsq(A, b, rcond=None)[0]
+    diff = x - p
+    dist = np.linalg.norm(diff - np.einsum("mi,mi->m", diff, s)[:, None] * s, axis=1)
+    dist = np.where(ok, dist, np.nan)
+    g = float(np.sqrt(np.nansum(dist**2)))
+    return LinesPoint(x, dist, g, cond, bool(cond > 1e8))
