@@ -1,0 +1,166 @@
+"""Read OpenSim ``.sto`` tables of 4x4 body transforms into :class:`~kneeopt.motion.Motion`.
+
+A ``.sto`` file starts with a header of ``key=value`` lines that ends with
+``endheader``, then one tab-separated row of column names (``time`` first) and one
+row per frame. Body transforms are 16 columns ``<body>_T11 ... <body>_T44``, the
+ground-from-body transform (metres), row by row. The header's ``nRows`` is only
+checked: the rows present are trusted, and a mismatch gives a warning.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataError, UnknownNameError
+from ..motion import Motion
+
+_SUFFIXES = [f"_T{i}{j}" for i in range(1, 5) for j in range(1, 5)]
+
+
+class StoHeaderWarning(UserWarning):
+    """The header of a ``.sto`` file disagrees with its table (e.g. a wrong ``nRows``)."""
+
+
+@dataclass(frozen=True)
+class StoTable:
+    """A parsed ``.sto`` file.
+
+    Attributes
+    ----------
+    header : dict[str, str]
+        ``key=value`` lines of the header.
+    columns : list[str]
+        Column names, ``time`` first.
+    data : (n, k) array
+    source : str
+    """
+
+    header: dict
+    columns: list
+    data: np.ndarray
+    source: str = ""
+    meta: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def time(self) -> np.ndarray:
+        """(n,) the first column (OpenSim's time; a frame number in some files)."""
+        return self.data[:, 0]
+
+    @property
+    def bodies(self) -> list[str]:
+        """Names of the bodies with all 16 transform columns."""
+        names = [c[: -len("_T11")] for c in self.columns if c.endswith("_T11")]
+        return [b for b in names if all(b + s in self.columns for s in _SUFFIXES)]
+
+    def transforms(self, body: str) -> np.ndarray:
+        """(n, 4, 4) ground-from-body transforms ``T_ground_body`` [m] of one body."""
+        if body not in self.bodies:
+            raise UnknownNameError("body", body, self.bodies)
+        idx = [self.columns.index(body + s) for s in _SUFFIXES]
+        T = self.data[:, idx].reshape(-1, 4, 4)
+        bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
+        if (bottom > 1e-9).any():
+            i = int(np.argmax(bottom))
+            raise DataError(f"{self.source}: frame {i}: body '{body}' row 4 of the transform is not [0 0 0 1]")
+        return T
+
+
+def read_sto(path) -> StoTable:
+    """Parse an OpenSim ``.sto`` file.
+
+    Raises
+    ------
+    DataError
+        Unreadable file, no ``endheader``, a row of the wrong width or a value that is not a finite number
+        (the message names the file, line and column).
+
+    Warns
+    -----
+    StoHeaderWarning
+        When ``nRows`` or ``nColumns`` in the header disagree with the table; the table wins.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read .sto file ({exc.strerror})") from None
+    header: dict[str, str] = {}
+    end = None
+    for k, line in enumerate(lines):
+        s = line.strip()
+        if s.lower() == "endheader":
+            end = k
+            break
+        if "=" in s:
+            key, v = s.split("=", 1)
+            header[key.strip()] = v.strip()
+    if end is None:
+        raise DataError(f"{path}: no 'endheader' line: not an OpenSim .sto file")
+    body = [(k + 1, ln) for k, ln in enumerate(lines[end + 1:], start=end + 1) if ln.strip()]
+    if not body:
+        raise DataError(f"{path}: no column names after 'endheader'")
+    columns = [c.strip() for c in body[0][1].split("\t")]
+    rows = []
+    for lineno, ln in body[1:]:
+        parts = ln.split("\t")
+        if len(parts) != len(columns):
+            raise DataError(f"{path}: line {lineno}: {len(parts)} values for {len(columns)} columns")
+        try:
+            vals = [float(x) for x in parts]
+        except ValueError:
+            bad = next(c for c, x in zip(columns, parts) if not _is_number(x))
+            raise DataError(f"{path}: line {lineno}, column {bad}: not a number") from None
+        if not all(np.isfinite(vals)):
+            bad = columns[int(np.flatnonzero(~np.isfinite(vals))[0])]
+            raise DataError(f"{path}: line {lineno}, column {bad}: value is not finite")
+        rows.append(vals)
+    if not rows:
+        raise DataError(f"{path}: no data rows")
+    data = np.array(rows)
+    for key, actual in (("nRows", len(rows)), ("nColumns", len(columns))):
+        if key in header:
+            try:
+                said = int(header[key])
+            except ValueError:
+                said = None
+            if said != actual:
+                warnings.warn(f"{path}: header says {key}={header[key]} but the table has {actual}; "
+                              f"using the {actual} present", StoHeaderWarning, stacklevel=2)
+    return StoTable(header, columns, data, str(path))
+
+
+def _is_number(x: str) -> bool:
+    try:
+        float(x)
+        return True
+    except ValueError:
+        return False
+
+
+def read_sto_motion(path, fixed_body: str, moving_body: str, *, fixed_frame: str | None = None,
+                    moving_frame: str | None = None) -> Motion:
+    """The pose of ``moving_body`` relative to ``fixed_body``, frame by frame, as a :class:`Motion`.
+
+    ``T_fixed_moving[i] = inv(T_ground_fixed[i]) @ T_ground_moving[i]`` [m]. The first
+    column becomes the motion's ``time``. Frame names default to the body names.
+    """
+    tab = read_sto(path)
+    Tf = tab.transforms(fixed_body)
+    Tm = tab.transforms(moving_body)
+    R = np.einsum("nji,njk->nik", Tf[:, :3, :3], Tm[:, :3, :3])
+    p = np.einsum("nji,nj->ni", Tf[:, :3, :3], Tm[:, :3, 3] - Tf[:, :3, 3])
+    # the file's rotations carry about 16 digits; re-orthonormalise so that round-off cannot pile up
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ Vt
+    poses = np.tile(np.eye(4), (len(R), 1, 1))
+    poses[:, :3, :3] = R
+    poses[:, :3, 3] = p
+    try:
+        return Motion(poses, fixed_frame=fixed_frame or fixed_body, moving_frame=moving_frame or moving_body,
+                      time=tab.time, meta={"source": str(path), "header": tab.header})
+    except DataError as exc:
+        raise DataError(f"{path}: {exc}") from None

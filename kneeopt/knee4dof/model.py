@@ -1,0 +1,251 @@
+"""The 4-DoF knee of seed 001 (Arredondo Soto 2019, chapter 6): tables, mechanism files, configurations.
+
+Two femoral spheres (radius ``r`` = 25 mm, centres 60 mm apart) roll and slide on a
+tibial plane; the RRPP chain ``theta1, theta2, p1, p2`` (Eq. 6.6-6.9) describes the same
+motion. Four SPS chains (spherical at the femoral insertion ``A_i``, prismatic, spherical
+at the tibial insertion ``B_i``) model the ACL, PCL, MCL and LCL; their lengths are the
+probes ``ACL, PCL, MCL, LCL``. The femur is fixed, the tibia moves.
+
+Each SPS chain is written as a spherical joint at ``A_i`` (a ``<pivot>``), a prismatic
+joint ``<lig>_length`` along the chain, and a coincidence closure of the chain's end with
+``B_i``: the second spherical pair cuts the loop. Its reference orientation points the
+chain from ``A_i`` to ``B_i`` at full extension, and the prismatic coordinate is zero
+there, so the zero configuration is assembled exactly at full extension.
+
+Table 6.3 (the initial insertion points) did not survive in the source text; the
+shipped files use Table 6.6's adjusted points.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DataError, UnknownNameError
+from ..kinematics.dh import rrpp_pose
+from ..units import MM
+
+LIGAMENTS = ("ACL", "PCL", "MCL", "LCL")
+RRPP_JOINTS = ("theta1", "theta2", "p1", "p2")
+DATA_DIR = Path(__file__).resolve().parents[2] / "data"
+
+#: Table 6.1 / section 6.1.1: sphere radius and centre separation [m]
+RADIUS = 25.0 * MM
+SEPARATION = 60.0 * MM
+
+
+@dataclass(frozen=True)
+class Insertions:
+    """Insertion points of the four ligaments [m].
+
+    Attributes
+    ----------
+    femur : dict[str, (3,) array]
+        ``A_i`` in the femur frame, by ligament name.
+    tibia : dict[str, (3,) array]
+        ``B_i`` in the tibia frame, by ligament name.
+    """
+
+    femur: dict
+    tibia: dict
+
+    def __post_init__(self):
+        for role, d in (("femur", self.femur), ("tibia", self.tibia)):
+            for name in d:
+                if name not in LIGAMENTS:
+                    raise UnknownNameError("ligament", name, LIGAMENTS)
+            missing = [n for n in LIGAMENTS if n not in d]
+            if missing:
+                raise DataError(f"{role} insertion points missing for {', '.join(missing)}")
+
+    def with_point(self, ligament: str, femur=None, tibia=None) -> Insertions:
+        f, t = dict(self.femur), dict(self.tibia)
+        if femur is not None:
+            f[ligament] = np.asarray(femur, dtype=float)
+        if tibia is not None:
+            t[ligament] = np.asarray(tibia, dtype=float)
+        return Insertions(f, t)
+
+    def to_display(self) -> dict:
+        """``{lig: {'femur_point_mm': [...], 'tibia_point_mm': [...]}}``."""
+        return {n: {"femur_point_mm": (self.femur[n] / MM).tolist(), "tibia_point_mm": (self.tibia[n] / MM).tolist()}
+                for n in LIGAMENTS}
+
+
+def _read_table(path: Path) -> list[dict]:
+    try:
+        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read table ({exc.strerror})") from None
+    return list(csv.DictReader(lines))
+
+
+def table_6_6(path=None) -> Insertions:
+    """Table 6.6's adjusted insertion points (from ``data/arredondo2019_table6_6_insertions.csv``) [m]."""
+    path = Path(path) if path else DATA_DIR / "arredondo2019_table6_6_insertions.csv"
+    rows = _read_table(path)
+    try:
+        fem = {r["ligament"]: np.array([float(r[f"femur_{k}_mm"]) for k in "xyz"]) * MM for r in rows}
+        tib = {r["ligament"]: np.array([float(r[f"tibia_{k}_mm"]) for k in "xyz"]) * MM for r in rows}
+    except (KeyError, ValueError) as exc:
+        raise DataError(f"{path}: bad insertion table ({exc})") from None
+    return Insertions(fem, tib)
+
+
+@dataclass(frozen=True)
+class PrescribedCurves:
+    """Prescribed ligament lengths ``L*(theta)`` as polynomials (Table 6.5).
+
+    Attributes
+    ----------
+    coefficients : dict[str, (7,) array]
+        Highest power first (theta^6 ... theta^0), for theta in deg and L* in mm.
+    """
+
+    coefficients: dict
+
+    def length(self, ligament: str, flexion_rad) -> np.ndarray:
+        """``L*`` [m] at flexion angles [rad] (the polynomials take degrees and give mm)."""
+        if ligament not in self.coefficients:
+            raise UnknownNameError("ligament", ligament, list(self.coefficients))
+        theta_deg = np.degrees(np.asarray(flexion_rad, dtype=float))
+        return np.polyval(self.coefficients[ligament], theta_deg) * MM
+
+
+def table_6_5(path=None) -> PrescribedCurves:
+    """Table 6.5's prescribed polynomials (from ``data/arredondo2019_table6_5_prescribed.csv``)."""
+    path = Path(path) if path else DATA_DIR / "arredondo2019_table6_5_prescribed.csv"
+    rows = _read_table(path)
+    try:
+        coef = {r["ligament"]: np.array([float(r[f"c{k}"]) for k in range(6, -1, -1)]) for r in rows}
+    except (KeyError, ValueError) as exc:
+        raise DataError(f"{path}: bad polynomial table ({exc})") from None
+    return PrescribedCurves(coef)
+
+
+# ------------------------------------------------------------------ mechanism files
+
+
+def _f(v: float) -> str:
+    v = float(v)
+    return "0" if v == 0 else repr(v)
+
+
+def _xyz(v) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = False, radius: float = RADIUS,
+                  separation: float = SEPARATION, name: str | None = None) -> str:
+    """URDF text of the RRPP+4-SPS knee (or, with ``free_tibia``, the tibia free with two sphere-plane closures).
+
+    Parameters
+    ----------
+    insertions : Insertions, optional
+        Ligament insertion points [m]; default Table 6.6.
+    free_tibia : bool
+        False: the RRPP chain ``theta1, theta2, p1, p2`` (zero at full extension). True: a floating
+        tibia held by the sphere-on-plane closures ``medial`` and ``lateral``.
+    radius, separation : float
+        Sphere radius and distance between the sphere centres [m] (Table 6.1: 25 and 60 mm).
+    """
+    ins = insertions or table_6_6()
+    r, h = float(radius), float(separation) / 2
+    name = name or ("arredondo2019_free_tibia" if free_tibia else "arredondo2019_rrpp_4sps")
+    out = ['<?xml version="1.0"?>']
+    out.append(f'<robot name="{name}">')
+    out.append('  <link name="femur"/>')
+    out.append('  <link name="tibia"/>')
+    if free_tibia:
+        out.append('  <joint name="tibia_free" type="floating">')
+        out.append('    <parent link="femur"/>\n    <child link="tibia"/>')
+        out.append(f'    <origin xyz="0 {_f(2 * r)} 0" rpy="0 0 0"/>')
+        out.append("  </joint>")
+    else:
+        for lk in ("rrpp_1", "rrpp_2", "rrpp_3"):
+            out.append(f'  <link name="{lk}"/>')
+        big = 0.1  # [m] slide limits, far beyond any knee
+        chain = [
+            ("theta1", "revolute", "femur", "rrpp_1", (0, r, 0), (0, 0, 1), (-np.pi / 2, np.pi)),
+            ("theta2", "revolute", "rrpp_1", "rrpp_2", (0, r, 0), (0, 1, 0), (-np.pi / 2, np.pi / 2)),
+            ("p1", "prismatic", "rrpp_2", "rrpp_3", (0, 0, 0), (1, 0, 0), (-big, big)),
+            ("p2", "prismatic", "rrpp_3", "tibia", (0, 0, 0), (0, 0, 1), (-big, big)),
+        ]
+        for jn, jt, par, ch, xyz, axis, (lo, hi) in chain:
+            out.append(f'  <joint name="{jn}" type="{jt}">')
+            out.append(f'    <parent link="{par}"/>\n    <child link="{ch}"/>')
+            out.append(f'    <origin xyz="{_xyz(xyz)}" rpy="0 0 0"/>')
+            out.append(f'    <axis xyz="{_xyz(axis)}"/>')
+            out.append(f'    <limit lower="{_f(lo)}" upper="{_f(hi)}" effort="0" velocity="0"/>')
+            out.append("  </joint>")
+    T0 = rrpp_pose(0.0, 0.0, 0.0, 0.0, r)  # T_femur_tibia at full extension
+    chains = []
+    for lig in LIGAMENTS:
+        a = np.asarray(ins.femur[lig], dtype=float)
+        b_f = T0[:3, :3] @ np.asarray(ins.tibia[lig], dtype=float) + T0[:3, 3]
+        d = b_f - a
+        L0 = float(np.linalg.norm(d))
+        if L0 < 1e-6:
+            raise DataError(f"ligament {lig}: insertion points coincide at full extension")
+        u = d / L0
+        yaw, pitch = np.arctan2(u[1], u[0]), np.arctan2(-u[2], np.hypot(u[0], u[1]))
+        chains.append((lig, L0, yaw, pitch))
+        out.append(f'  <link name="{lig}_upper"/>\n  <link name="{lig}_lower"/>')
+        out.append(f'  <joint name="{lig}_femur" type="spherical">')
+        out.append(f'    <parent link="femur"/>\n    <child link="{lig}_upper"/>')
+        out.append(f'    <origin xyz="0 0 0" rpy="0 {_f(pitch)} {_f(yaw)}"/>')
+        out.append(f'    <pivot parent_point="A_{lig}" child_point="{lig}_top"/>')
+        out.append("  </joint>")
+        out.append(f'  <joint name="{lig}_length" type="prismatic">')
+        out.append(f'    <parent link="{lig}_upper"/>\n    <child link="{lig}_lower"/>')
+        out.append('    <origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="1 0 0"/>')
+        out.append(f'    <limit lower="{_f(-0.9 * L0)}" upper="{_f(L0)}" effort="0" velocity="0"/>')
+        out.append("  </joint>")
+    out.append('  <kneeopt version="1" fixed="femur" moving="tibia">')
+    out.append(f'    <point name="C_M" link="femur" xyz="0 {_f(r)} {_f(-h)}" param="c_m"/>')
+    out.append(f'    <point name="C_L" link="femur" xyz="0 {_f(r)} {_f(h)}" param="c_l"/>')
+    out.append('    <point name="O_t" link="tibia" xyz="0 0 0" param="o_t"/>')
+    out.append(f'    <point name="D_M" link="tibia" xyz="0 0 {_f(-h)}" param="d_m"/>')
+    out.append(f'    <point name="D_L" link="tibia" xyz="0 0 {_f(h)}" param="d_l"/>')
+    for lig, L0, _, _ in chains:
+        out.append(f'    <point name="A_{lig}" link="femur" xyz="{_xyz(ins.femur[lig])}" param="a_{lig.lower()}"/>')
+        out.append(f'    <point name="B_{lig}" link="tibia" xyz="{_xyz(ins.tibia[lig])}" param="b_{lig.lower()}"/>')
+        out.append(f'    <point name="{lig}_top" link="{lig}_upper" xyz="0 0 0" param="{lig.lower()}_top"/>')
+        out.append(f'    <point name="{lig}_end" link="{lig}_lower" xyz="{_f(L0)} 0 0" param="{lig.lower()}_end"/>')
+    if free_tibia:
+        for side, c, dpt in (("medial", "C_M", "D_M"), ("lateral", "C_L", "D_L")):
+            out.append(f'    <closure name="{side}" type="sphere_plane" sphere="{c}" plane_point="{dpt}" '
+                       f'radius="{_f(r)}" radius_param="radius_{side}" normal="0 -1 0"/>')
+    for lig, *_ in chains:
+        out.append(f'    <closure name="{lig}_tibia" type="coincident" point1="{lig}_end" point2="B_{lig}"/>')
+    for lig, *_ in chains:
+        out.append(f'    <probe name="{lig}" point1="A_{lig}" point2="B_{lig}"/>')
+    out.append("  </kneeopt>")
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
+
+
+def rrpp_indices(mech) -> np.ndarray:
+    """Indices (4,) into ``q`` of ``theta1, theta2, p1, p2`` in a mechanism with the RRPP chain."""
+    joints = mech.pinocchio.joints
+    missing = [j for j in RRPP_JOINTS if j not in joints]
+    if missing:
+        raise UnknownNameError("RRPP joint", missing[0], list(joints))
+    return np.array([joints[j].idx_q for j in RRPP_JOINTS])
+
+
+def insertions_of(mech) -> Insertions:
+    """The insertion points ``A_<lig>`` (femur) and ``B_<lig>`` (tibia) of a knee-4-DoF mechanism [m]."""
+    return Insertions({n: mech.point_xyz(f"A_{n}") for n in LIGAMENTS},
+                      {n: mech.point_xyz(f"B_{n}") for n in LIGAMENTS})
+
+
+def insertion_parameters(ligament: str) -> tuple[list[str], list[str]]:
+    """Parameter names of ``A_<lig>`` and ``B_<lig>`` (x, y, z each) in the shipped files."""
+    if ligament not in LIGAMENTS:
+        raise UnknownNameError("ligament", ligament, LIGAMENTS)
+    s = ligament.lower()
+    return [f"a_{s}_{k}" for k in "xyz"], [f"b_{s}_{k}" for k in "xyz"]
