@@ -15,7 +15,10 @@ measured pose becomes a goal ``T_femur_tibia[i] = inv(T_A_femur) T_A_B[i] inv(T_
 The sign of ``n`` (the plane fit cannot tell) is chosen so that the pattern turns
 positively about ``n`` from the reference pose to the pose farthest from it, i.e.
 flexion is positive ``theta1`` when the reference is the most extended pose; give
-``normal_hint`` to choose otherwise. The fits warn (:class:`PlacementWarning`) when
+``normal_hint`` to choose otherwise. The placement is exact for a workspace the model
+made when the pattern origin lies on the tibia's y axis (Eq. 6.10 takes y through it)
+and the model's mid-plane between the spheres is the plane of the pattern origins
+(Eq. 6.11 puts the sphere-centre midpoint on the fitted circle's centre). The fits warn (:class:`PlacementWarning`) when
 they are ill-conditioned: origins that are nearly collinear or not planar, a short arc,
 or a circle residual that is large against the radius. Bone frames that sit at the
 joint barely move, so the pattern frame is an input: :func:`pattern_poses` puts it at an

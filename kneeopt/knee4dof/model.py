@@ -249,3 +249,45 @@ def insertion_parameters(ligament: str) -> tuple[list[str], list[str]]:
         raise UnknownNameError("ligament", ligament, LIGAMENTS)
     s = ligament.lower()
     return [f"a_{s}_{k}" for k in "xyz"], [f"b_{s}_{k}" for k in "xyz"]
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) taking unit vector ``u`` to unit vector ``v``."""
+    w = np.cross(u, v)
+    c = float(u @ v)
+    if c < -1 + 1e-12:  # opposite: turn by pi about any axis normal to u
+        a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+        a /= np.linalg.norm(a)
+        return 2 * np.outer(a, a) - np.eye(3)
+    K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1 + c)
+
+
+def assemble(mech, q_rrpp) -> np.ndarray:
+    """Full configuration (nq,) of the RRPP+4-SPS mechanism at ``q_rrpp`` = (theta1, theta2, p1, p2).
+
+    Each SPS chain is pointed from ``A_i`` to ``B_i`` with the smallest turn from its reference
+    direction and its prismatic coordinate set to the length change, in closed form (no spin):
+    the closures hold to round-off.
+    """
+    import pinocchio as pin
+
+    from ..kinematics.spatial import rpy_to_matrix
+
+    q = mech.pinocchio.neutral()
+    q[rrpp_indices(mech)] = np.asarray(q_rrpp, dtype=float)
+    T = rrpp_pose(*q[rrpp_indices(mech)], mech.value("theta1_origin_y"))
+    for lig in LIGAMENTS:
+        a = mech.point_xyz(f"A_{lig}")
+        b = T[:3, :3] @ mech.point_xyz(f"B_{lig}") + T[:3, 3]
+        d = b - a
+        L = float(np.linalg.norm(d))
+        jf = mech.joint(f"{lig}_femur")
+        _, rpy = mech.joint_origin(jf)
+        R0 = rpy_to_matrix(rpy)
+        Rj = R0.T @ _rotation_between(R0[:, 0], d / L) @ R0
+        js = mech.pinocchio.joints[f"{lig}_femur"]
+        q[js.idx_q:js.idx_q + 4] = pin.Quaternion(Rj).normalized().coeffs()
+        jl = mech.pinocchio.joints[f"{lig}_length"]
+        q[jl.idx_q] = L - mech.value(f"{lig.lower()}_end_x")
+    return q
