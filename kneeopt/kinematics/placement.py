@@ -211,9 +211,9 @@ def place_model(T_A_pattern: np.ndarray, radius: float, *, reference: int = 0, n
     T = np.asarray(T_A_pattern, dtype=float).reshape(-1, 4, 4)
     if not 0 <= reference < len(T):
         raise DataError(f"reference pose {reference} is outside the workspace's {len(T)} poses")
-    O = T[:, :3, 3]
-    plane = fit_plane(O)
-    circle = fit_circle(O, plane)
+    origins = T[:, :3, 3]
+    plane = fit_plane(origins)
+    circle = fit_circle(origins, plane)
     n = plane.normal.copy()
     if normal_hint is not None:
         if float(np.dot(n, normal_hint)) < 0:
@@ -234,7 +234,7 @@ def place_model(T_A_pattern: np.ndarray, radius: float, *, reference: int = 0, n
     for m in msgs:
         warnings.warn(m, PlacementWarning, stacklevel=2)
     c = circle.centre
-    y = O[reference] - c
+    y = origins[reference] - c
     y = y - (y @ n) * n  # Eq. 6.10 with the reference origin projected on the plane
     ny = float(np.linalg.norm(y))
     if ny < 1e-12:

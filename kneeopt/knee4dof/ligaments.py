@@ -84,8 +84,9 @@ def gauss_newton_adjust(poses: np.ndarray, target: np.ndarray, femur_point, tibi
     d, J = length_residuals(u, poses, target)
     cost = float(d @ d)
     converged = False
-    it = 0
-    for it in range(1, max_iterations + 1):
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
         du = -np.linalg.pinv(J, rcond=rcond) @ d
         if not np.isfinite(du).all():
             raise SolverError("Gauss-Newton step is not finite", status="nan_step")
@@ -105,4 +106,4 @@ def gauss_newton_adjust(poses: np.ndarray, target: np.ndarray, femur_point, tibi
         if small:
             converged = True
             break
-    return GaussNewtonResult(u[:3].copy(), u[3:].copy(), float(np.sqrt(cost / len(target))), it, converged)
+    return GaussNewtonResult(u[:3].copy(), u[3:].copy(), float(np.sqrt(cost / len(target))), iterations, converged)

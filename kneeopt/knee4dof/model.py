@@ -139,7 +139,7 @@ def _xyz(v) -> str:
 
 
 def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = False, radius: float = RADIUS,
-                  separation: float = SEPARATION, name: str | None = None) -> str:
+                  separation: float = SEPARATION, sps_chains: bool = True, name: str | None = None) -> str:
     """URDF text of the RRPP+4-SPS knee (or, with ``free_tibia``, the tibia free with two sphere-plane closures).
 
     Parameters
@@ -151,11 +151,24 @@ def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = Fa
         tibia held by the sphere-on-plane closures ``medial`` and ``lateral``.
     radius, separation : float
         Sphere radius and distance between the sphere centres [m] (Table 6.1: 25 and 60 mm).
+    sps_chains : bool
+        False leaves out the SPS chains' joints and closures and keeps only the insertion points
+        and the length probes: the tibia's motion is the same, with four coordinates instead of 20.
     """
     ins = insertions or table_6_6()
     r, h = float(radius), float(separation) / 2
     name = name or ("arredondo2019_free_tibia" if free_tibia else "arredondo2019_rrpp_4sps")
     out = ['<?xml version="1.0"?>']
+    out.append("<!--")
+    out.append("  The 4-DoF knee of Arredondo Soto (2019), chapter 6: femur fixed, tibia moving; spheres of radius")
+    out.append(f"  {r / MM:g} mm, centres {2 * h / MM:g} mm apart, on the tibia plane (Table 6.1); "
+               + ("a floating tibia held by two sphere-on-plane closures." if free_tibia else
+                  "the RRPP chain theta1, theta2, p1, p2 of Table 6.4 / Eq. 6.6, all zero at full extension."))
+    out.append("  " + ("SPS chains ACL, PCL, MCL, LCL: spherical at A_i, prismatic <lig>_length, closure at B_i."
+                       if sps_chains else "Ligaments as length probes only (no SPS joints)."))
+    out.append("  Insertion points: Table 6.6 unless given (Table 6.3 did not survive in the source text).")
+    out.append("  Written by kneeopt.knee4dof.model.knee4dof_urdf; SI units.")
+    out.append("-->")
     out.append(f'<robot name="{name}">')
     out.append('  <link name="femur"/>')
     out.append('  <link name="tibia"/>')
@@ -193,6 +206,8 @@ def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = Fa
         u = d / L0
         yaw, pitch = np.arctan2(u[1], u[0]), np.arctan2(-u[2], np.hypot(u[0], u[1]))
         chains.append((lig, L0, yaw, pitch))
+        if not sps_chains:
+            continue
         out.append(f'  <link name="{lig}_upper"/>\n  <link name="{lig}_lower"/>')
         out.append(f'  <joint name="{lig}_femur" type="spherical">')
         out.append(f'    <parent link="femur"/>\n    <child link="{lig}_upper"/>')
@@ -213,13 +228,14 @@ def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = Fa
     for lig, L0, _, _ in chains:
         out.append(f'    <point name="A_{lig}" link="femur" xyz="{_xyz(ins.femur[lig])}" param="a_{lig.lower()}"/>')
         out.append(f'    <point name="B_{lig}" link="tibia" xyz="{_xyz(ins.tibia[lig])}" param="b_{lig.lower()}"/>')
-        out.append(f'    <point name="{lig}_top" link="{lig}_upper" xyz="0 0 0" param="{lig.lower()}_top"/>')
-        out.append(f'    <point name="{lig}_end" link="{lig}_lower" xyz="{_f(L0)} 0 0" param="{lig.lower()}_end"/>')
+        if sps_chains:
+            out.append(f'    <point name="{lig}_top" link="{lig}_upper" xyz="0 0 0" param="{lig.lower()}_top"/>')
+            out.append(f'    <point name="{lig}_end" link="{lig}_lower" xyz="{_f(L0)} 0 0" param="{lig.lower()}_end"/>')
     if free_tibia:
         for side, c, dpt in (("medial", "C_M", "D_M"), ("lateral", "C_L", "D_L")):
             out.append(f'    <closure name="{side}" type="sphere_plane" sphere="{c}" plane_point="{dpt}" '
                        f'radius="{_f(r)}" radius_param="radius_{side}" normal="0 -1 0"/>')
-    for lig, *_ in chains:
+    for lig, *_ in (chains if sps_chains else []):
         out.append(f'    <closure name="{lig}_tibia" type="coincident" point1="{lig}_end" point2="B_{lig}"/>')
     for lig, *_ in chains:
         out.append(f'    <probe name="{lig}" point1="A_{lig}" point2="B_{lig}"/>')
@@ -278,6 +294,8 @@ def assemble(mech, q_rrpp) -> np.ndarray:
     q[rrpp_indices(mech)] = np.asarray(q_rrpp, dtype=float)
     T = rrpp_pose(*q[rrpp_indices(mech)], mech.value("theta1_origin_y"))
     for lig in LIGAMENTS:
+        if f"{lig}_femur" not in mech.pinocchio.joints:
+            continue
         a = mech.point_xyz(f"A_{lig}")
         b = T[:3, :3] @ mech.point_xyz(f"B_{lig}") + T[:3, 3]
         d = b - a
