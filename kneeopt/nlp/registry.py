@@ -30,7 +30,7 @@ from pathlib import Path
 from ..errors import DataError
 
 #: modules that register problem kinds when imported
-KIND_MODULES = ["kneeopt.nlp.estimation"]
+KIND_MODULES = ["kneeopt.nlp.estimation", "kneeopt.nlp.knee4dof"]
 
 _KINDS: dict = {}
 
