@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -23,8 +25,6 @@ from kneeopt.knee4dof.model import (
 )
 from kneeopt.model import load_mechanism, parse_mechanism
 from kneeopt.units import MM
-
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
