@@ -1,5 +1,6 @@
 """kneeopt: closed-loop kinematic models of the human knee, their fits, measurement and views."""
 
+from .api import load, solve
 from .errors import (
     DataError,
     DriverRangeError,
@@ -23,4 +24,6 @@ __all__ = [
     "SolverError",
     "UnknownNameError",
     "__version__",
+    "load",
+    "solve",
 ]

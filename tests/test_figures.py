@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kneeopt.kinematics.centre import joint_centre
 from kneeopt.kinematics.spatial import inverse_pose
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.model import load_mechanism
 from kneeopt.units import DEG, MM
 from kneeopt.viz import figures
-from kneeopt.viz.screw import successive_screw_axes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -92,10 +92,11 @@ def test_pose_errors(knee_sweep, tmp_path, rng):
 
 
 def test_screw_axes_figure(knee_sweep, tmp_path):
-    ax = successive_screw_axes(knee_sweep.motion)
+    c = joint_centre(knee_sweep.motion)
+    ax = c.axes_fixed
     paths = {n: knee_sweep.points[n] for n in ("B1", "B2")}
-    fig = figures.plot_screw_axes(ax.points, ax.directions, ax.angles, ax.centre, paths)
-    _assert_drawn(fig, tmp_path, "screw", min_lines=ax.count + 3)
+    fig = figures.plot_screw_axes(ax.points, ax.directions, ax.angles, c.fixed.point, paths)
+    _assert_drawn(fig, tmp_path, "screw", min_lines=len(ax.angles) + 3)
 
 
 def test_workspace_frames(knee_sweep, tmp_path):

@@ -130,11 +130,11 @@ def test_unknown_driver_falls_back_to_poses(mech, knee_sweep):
 
 
 def test_extras_and_camera(mech, knee_sweep):
-    from kneeopt.viz.screw import successive_screw_axes
+    from kneeopt.kinematics.centre import joint_centre
 
     v = Viewer(mech, motion=knee_sweep.motion)
-    ax = successive_screw_axes(v.placements.reached)
-    v.add_screw_axes(ax.points, ax.directions, ax.angles, ax.centre)
+    c = joint_centre(knee_sweep.motion)
+    v.add_screw_axes(c.axes_fixed.points, c.axes_fixed.directions, c.axes_fixed.angles, c.fixed.point)
     v.add_points_paths()
     v.add_workspace_frames(knee_sweep.motion)
     html = v.static_html()

@@ -34,9 +34,9 @@ def run(args) -> int:
     from dataclasses import replace
 
     from ..errors import DataError
+    from ..kinematics.centre import joint_centre
     from ..model import load_mechanism
     from ..motion import Motion
-    from ..viz.screw import successive_screw_axes
     from ..viz.viewer import Style, Viewer
 
     mech = load_mechanism(args.urdf)
@@ -52,11 +52,15 @@ def run(args) -> int:
     if args.workspace:
         viewer.add_workspace_frames(motion)
     if args.screw_axes:
-        axes = successive_screw_axes(viewer.placements.reached)
-        viewer.add_screw_axes(axes.points, axes.directions, axes.angles, axes.centre)
-        print(f"joint centre from {axes.count} screw axes: "
-              f"({', '.join(f'{v * 1e3:.3f}' for v in axes.centre)}) mm in the {mech.fixed_link} frame, "
-              f"rms distance to the axes {axes.centre_rms * 1e3:.3f} mm")
+        centre = joint_centre(Motion(viewer.placements.reached, fixed_frame=mech.fixed_link,
+                                     moving_frame=mech.moving_link))
+        ax, c = centre.axes_fixed, centre.fixed
+        keep = ax.defined
+        viewer.add_screw_axes(ax.points[keep], ax.directions[keep], ax.angles[keep],
+                              None if c.ill_conditioned else c.point)
+        print(f"joint centre from {int(keep.sum())} screw axes: "
+              f"({', '.join(f'{v * 1e3:.3f}' for v in c.point)}) mm in the {mech.fixed_link} frame, "
+              f"g = {c.g * 1e3:.3g} mm (seed 000 Eq. 2.20)")
     for note in viewer.notes:
         print(note)
     if args.html:

@@ -72,6 +72,10 @@ def run_solve(args) -> int:
     finally:
         if close:
             close()
+    if report.success:
+        from ..viz.problem_figures import write_problem_figures
+
+        report.files.extend(write_problem_figures(lp.kind.name, report.result, out))
     if not args.quiet:
         for line in report.lines:
             print(line)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -92,7 +93,16 @@ def run(args) -> int:
     du = display_unit(unit)
     hold_display = {k: to_display(v, "m" if mech.pinocchio.joints[k].type == "prismatic" else "rad")
                     for k, v in hold.items()}
-    write_sweep(result, args.out, elapsed_s=elapsed, hold_display=hold_display, figure=not args.no_figure)
+    fig = None
+    if not args.no_figure:  # drawn before any file is written: an error leaves no partial set
+        from ..viz.figures import plot_grood_suntay
+
+        fig = plot_grood_suntay({mech.name: result.motion}, title=f"{mech.name}: passive motion along {args.driver}")
+    write_sweep(result, args.out, elapsed_s=elapsed, hold_display=hold_display)
+    if fig is not None:
+        from ..viz.figures import save
+
+        save(fig, Path(args.out) / "sweep.png")
     iv = ", ".join(f"[{to_display(a, unit):.2f}, {to_display(b, unit):.2f}]" for a, b in result.intervals)
     print(f"{mech.name}: {int(result.feasible.sum())}/{len(values)} poses solved along {args.driver} "
           f"in {elapsed:.3f} s; feasible {args.driver} interval(s) {iv} {du}; "

@@ -35,12 +35,10 @@ def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = No
     return summary
 
 
-def write_sweep(result, out_dir, *, elapsed_s: float | None = None, hold_display: dict | None = None,
-                figure: bool = True) -> dict[str, Path]:
-    """Write ``sweep.csv``, ``sweep.json`` and (optionally) ``sweep.png`` into ``out_dir``.
+def write_sweep(result, out_dir, *, elapsed_s: float | None = None, hold_display: dict | None = None) -> dict[str, Path]:
+    """Write ``sweep.csv`` and ``sweep.json`` into ``out_dir``, each atomically.
 
-    Each file is written atomically; the figure is drawn before any file is written, so an
-    error leaves no partial set.
+    The figure ``sweep.png`` is a view: :func:`kneeopt.viz.figures.plot_sweep` draws it.
     """
     out = Path(out_dir)
     cols = result.columns()
@@ -48,17 +46,5 @@ def write_sweep(result, out_dir, *, elapsed_s: float | None = None, hold_display
              and not k.startswith("driver_")}
     csv_text = result.motion.to_csv_text(extra_columns=extra)
     summary = sweep_summary(result, elapsed_s, hold_display)
-    fig = None
-    if figure:
-        from ..viz.figures import plot_grood_suntay
-
-        fig = plot_grood_suntay({result.mech.name: result.motion},
-                                title=f"{result.mech.name}: passive motion along {result.driver}")
-    paths = {"csv": atomic_write_text(out / "sweep.csv", csv_text),
-             "json": atomic_write_json(out / "sweep.json", summary)}
-    if fig is not None:
-        from ..viz.figures import save
-
-        save(fig, out / "sweep.png")
-        paths["png"] = out / "sweep.png"
-    return paths
+    return {"csv": atomic_write_text(out / "sweep.csv", csv_text),
+            "json": atomic_write_json(out / "sweep.json", summary)}

@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DataError
+from .fits import PlaneFit, fit_plane, project_onto_plane
+from .fits import fit_circle as fit_circle_2d
 from .spatial import inverse_pose, make_pose
 
 
@@ -41,74 +43,35 @@ class PlacementWarning(UserWarning):
 
 
 @dataclass(frozen=True)
-class PlaneFit:
-    """Least-squares plane: unit ``normal`` (3,), ``point`` (3,) [m] (the centroid), ``rms`` [m],
-    ``singular_values`` (3,) of the centred points [m], ``n_points``."""
-
-    normal: np.ndarray
-    point: np.ndarray
-    rms: float
-    singular_values: np.ndarray
-    n_points: int
-
-
-@dataclass(frozen=True)
 class CircleFit:
-    """Least-squares circle in a plane: ``centre`` (3,) [m], ``radius`` [m], ``normal`` (3,), ``rms`` [m]
-    (distance of the projected points from the circle), ``arc`` [rad] (angle the points span)."""
+    """Circle through the pattern origins in their best plane: ``centre`` (3,) [m], ``radius`` [m],
+    ``normal`` (3,), ``rms`` [m] (distance of the projected points from the circle), ``arc`` [rad]
+    (angle the points span), and the planar fit of :func:`kneeopt.kinematics.fits.fit_circle`."""
 
     centre: np.ndarray
     radius: float
     normal: np.ndarray
     rms: float
     arc: float
+    planar: object = None
 
 
-def fit_plane(points: np.ndarray) -> PlaneFit:
-    """Plane through (n, 3) points [m] minimising the sum of squared distances (n >= 3)."""
-    P = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(P) < 3:
-        raise DataError(f"a plane fit needs at least 3 points, got {len(P)}")
-    c = P.mean(axis=0)
-    _, s, Vt = np.linalg.svd(P - c, full_matrices=False)
-    n = Vt[2]
-    return PlaneFit(n, c, float(np.sqrt(np.mean(((P - c) @ n) ** 2))), s, len(P))
-
-
-def fit_circle(points: np.ndarray, plane: PlaneFit | None = None, iterations: int = 50) -> CircleFit:
+def fit_circle(points: np.ndarray, plane: PlaneFit | None = None) -> CircleFit:
     """Circle that best fits (n, 3) points [m] projected on their best plane (n >= 3).
 
-    An algebraic fit (linear in centre and ``radius^2 - |centre|^2``) starts a geometric
-    Gauss-Newton refinement on the distances to the circle.
+    The plane, the projection and the circle are the geometry fits of seed 001 section 3.1
+    (:mod:`kneeopt.kinematics.fits`); this adds the circle's 3D centre and the arc the points span.
     """
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     plane = plane or fit_plane(P)
-    n = plane.normal
-    e1 = np.linalg.svd(P - plane.point, full_matrices=False)[2][0]
-    e1 = e1 - (e1 @ n) * n
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    uv = np.column_stack([(P - plane.point) @ e1, (P - plane.point) @ e2])
-    A = np.column_stack([2 * uv, np.ones(len(uv))])
-    sol = np.linalg.lstsq(A, (uv * uv).sum(axis=1), rcond=None)[0]
-    c = sol[:2]
-    rad = float(np.sqrt(max(sol[2] + c @ c, 0.0)))
-    for _ in range(iterations):
-        w = uv - c
-        d = np.linalg.norm(w, axis=1)
-        res = d - rad
-        J = np.column_stack([-w / d[:, None], -np.ones(len(d))])
-        step = np.linalg.lstsq(J, -res, rcond=None)[0]
-        c, rad = c + step[:2], rad + step[2]
-        if np.linalg.norm(step) < 1e-15:
-            break
-    w = uv - c
-    d = np.linalg.norm(w, axis=1)
-    ang = np.unwrap(np.arctan2(w[:, 1], w[:, 0])[np.argsort(np.arctan2(w[:, 1], w[:, 0]))])
+    proj = project_onto_plane(P, plane)
+    circ = fit_circle_2d(proj.planar)
+    w = proj.planar - circ.center
+    ang = np.sort(np.arctan2(w[:, 1], w[:, 0]))
     gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * np.pi]]))
     arc = float(2 * np.pi - gaps.max())
-    centre = plane.point + c[0] * e1 + c[1] * e2
-    return CircleFit(centre, float(abs(rad)), n, float(np.sqrt(np.mean((d - rad) ** 2))), arc)
+    centre = proj.origin + proj.R[:, :2] @ circ.center
+    return CircleFit(centre, float(circ.radius), plane.normal, float(circ.rms), arc, circ)
 
 
 @dataclass(frozen=True)
@@ -168,7 +131,7 @@ def pattern_poses(T_A_body: np.ndarray, offset: np.ndarray) -> np.ndarray:
 
 def _check(plane: PlaneFit, circle: CircleFit, limits: dict) -> list[str]:
     msgs = []
-    s = plane.singular_values / np.sqrt(plane.n_points)  # rms spread along each principal direction [m]
+    s = plane.singular_values / np.sqrt(len(plane.residuals))  # rms spread along each principal direction [m]
     if s[1] < limits["collinear"] * s[0]:
         msgs.append(f"pattern origins are nearly collinear (rms spreads {s[0] * 1e3:.3g}, {s[1] * 1e3:.3g} mm): "
                     f"the plane normal is ill-conditioned")
@@ -228,7 +191,7 @@ def place_model(T_A_pattern: np.ndarray, radius: float, *, reference: int = 0, n
         w = np.array([Rk[2, 1] - Rk[1, 2], Rk[0, 2] - Rk[2, 0], Rk[1, 0] - Rk[0, 1]])
         if float(w @ n) < 0:
             n = -n
-    circle = CircleFit(circle.centre, circle.radius, n, circle.rms, circle.arc)
+    circle = CircleFit(circle.centre, circle.radius, n, circle.rms, circle.arc, circle.planar)
     lim = dict(DEFAULT_LIMITS, **(limits or {}))
     msgs = _check(plane, circle, lim)
     for m in msgs:

@@ -303,11 +303,12 @@ def result_dict(spec: EstimationSpec, sol: NLPSolution) -> dict:
     return out
 
 
-def write_estimation(res: EstimationResult, out_dir, figure: bool = True) -> list[Path]:
-    """Write ``result.json`` (always) and, when solved, ``fitted.urdf``, ``motion.csv`` and ``fit.png``.
+def write_estimation(res: EstimationResult, out_dir) -> list[Path]:
+    """Write ``result.json`` (always) and, when solved, ``fitted.urdf`` and ``motion.csv``.
 
     Every file is written atomically; after a failed solve only ``result.json`` (with the
-    failure status and the last iterate) is written, and stale fit files are removed.
+    failure status and the last iterate) is written, and stale fit files (and ``fit.png``,
+    which the views draw, :mod:`kneeopt.viz.problem_figures`) are removed.
     """
     from ..io.files import atomic_write_json
     from ..model import save_mechanism
@@ -320,12 +321,6 @@ def write_estimation(res: EstimationResult, out_dir, figure: bool = True) -> lis
         ref_gs = res.spec.reference.grood_suntay()
         extra = {f"reference_{c}": ref_gs[:, k] / (DEG if k < 3 else MM) for k, c in enumerate(GS_COLUMNS)}
         files.append(res.fitted_motion.to_csv(out / "motion.csv", extra_columns=extra))
-        if figure:
-            from ..viz.nlp_figures import save_fit_figure
-
-            files.append(save_fit_figure(res.fitted_motion, res.spec.reference, out / "fit.png",
-                                         title=f"{res.spec.name}: fitted (solid) vs reference (dots)",
-                                         offset_mm=_offset_mm(res)))
     else:
         for stale in ("fitted.urdf", "motion.csv", "fit.png"):
             (out / stale).unlink(missing_ok=True)
@@ -333,7 +328,8 @@ def write_estimation(res: EstimationResult, out_dir, figure: bool = True) -> lis
     return files
 
 
-def _offset_mm(res: EstimationResult):
+def translation_offset_mm(res: EstimationResult):
+    """The fitted constant translation offset (3,) [mm] of the Grood-Suntay term, or None."""
     aux = res.solution.auxiliary
     keys = {k[-1]: v for k, v in aux.items() if k.endswith((".offset_x", ".offset_y", ".offset_z"))}
     if not keys:
@@ -546,7 +542,8 @@ def load_estimation(path) -> EstimationSpec:
 
 
 def estimate(path, out_dir=None, progress=None) -> EstimationResult:
-    """Solve an estimation problem file; with ``out_dir``, write its outputs there too."""
+    """Solve an estimation problem file; with ``out_dir``, write its result files there too
+    (the figure comes with :func:`kneeopt.solve`)."""
     spec = load_estimation(path)
     res = solve_estimation(spec, progress=progress)
     if out_dir is not None:
@@ -556,4 +553,4 @@ def estimate(path, out_dir=None, progress=None) -> EstimationResult:
 
 __all__ = ["EstimationKind", "EstimationResult", "EstimationSpec", "estimate", "estimation_problem", "fitted_motion",
            "initial_configurations", "load_estimation", "read_parameter_table", "read_reference_table",
-           "result_dict", "solve_estimation", "write_estimation"]
+           "result_dict", "solve_estimation", "translation_offset_mm", "write_estimation"]

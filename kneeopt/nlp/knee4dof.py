@@ -473,12 +473,6 @@ def write_knee4dof(out: dict, out_dir) -> list:
     reached = Motion(a["T_nlp"], driver=a["flexion"], driver_name="flexion", driver_unit="rad",
                      fixed_frame="femur", moving_frame="tibia")
     files.append(reached.to_csv(out_dir / "reached_motion.csv"))
-    try:
-        from ..viz.knee4dof_figures import write_knee4dof_figures
-
-        files += write_knee4dof_figures(out, out_dir)
-    except ImportError:  # pragma: no cover - matplotlib missing
-        pass
     return files
 
 

@@ -1,0 +1,34 @@
+"""The top-level Python API: what the CLI does, for scripts and notebooks.
+
+Each function parses, calls the layers below and writes results, as its command does;
+no science lives here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def solve(problem_file, out_dir=None, progress=None):
+    """Solve a problem file of any registered kind, as ``kneeopt solve FILE --out DIR``.
+
+    Writes the kind's result files and figures into ``out_dir`` (default ``out/<file stem>``)
+    and returns the :class:`~kneeopt.nlp.registry.RunReport` (``status``, ``files``, ``result``).
+    A failed solve writes only ``result.json`` and has ``report.success`` False.
+    """
+    from .nlp.registry import load_problem
+    from .viz.problem_figures import write_problem_figures
+
+    lp = load_problem(problem_file)
+    out = Path(out_dir) if out_dir is not None else Path("out") / Path(problem_file).stem
+    report = lp.kind.run(lp.spec, out, progress)
+    if report.success:
+        report.files.extend(write_problem_figures(lp.kind.name, report.result, out))
+    return report
+
+
+def load(urdf_file):
+    """Load a mechanism (URDF with kneeopt closures): :func:`kneeopt.model.load_mechanism`."""
+    from .model import load_mechanism
+
+    return load_mechanism(urdf_file)

@@ -1,0 +1,36 @@
+"""The figures of each problem kind, drawn after a solve by the face (``kneeopt solve``, :func:`kneeopt.solve`).
+
+The NLP layer writes result files only; figures are views. A kind's figure writer takes the
+``result`` of its :class:`~kneeopt.nlp.registry.RunReport` and the output folder, and returns
+the paths it wrote. A kind without a writer here simply has no figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _estimation(res, out_dir: Path) -> list[Path]:
+    from ..nlp.estimation import translation_offset_mm
+    from .nlp_figures import save_fit_figure
+
+    return [save_fit_figure(res.fitted_motion, res.spec.reference, out_dir / "fit.png",
+                            title=f"{res.spec.name}: fitted (solid) vs reference (dots)",
+                            offset_mm=translation_offset_mm(res))]
+
+
+def _knee4dof(out, out_dir: Path) -> list[Path]:
+    from .knee4dof_figures import write_knee4dof_figures
+
+    return list(write_knee4dof_figures(out, out_dir))
+
+
+FIGURE_WRITERS = {"estimation": _estimation, "knee4dof": _knee4dof}
+
+
+def write_problem_figures(kind: str, result, out_dir) -> list[Path]:
+    """Draw and write the figures of a solved problem of ``kind``; returns the paths written."""
+    writer = FIGURE_WRITERS.get(kind)
+    if writer is None or result is None:
+        return []
+    return writer(result, Path(out_dir))
