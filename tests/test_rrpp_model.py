@@ -11,7 +11,7 @@ import pytest
 from kneeopt.kinematics.dh import dh_chain, rrpp_dh_rows, rrpp_inverse, rrpp_pose, rrpp_poses
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.state import Kinematics
-from kneeopt.knee4dof.mobility import mobility
+from kneeopt.kinematics.mobility import mobility
 from kneeopt.knee4dof.model import (
     LIGAMENTS,
     RADIUS,

@@ -14,8 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..kinematics.solver import ClosedLoopSolver
-from ..kinematics.state import Kinematics
+from .solver import ClosedLoopSolver
+from .state import Kinematics
 
 
 class Mobility(NamedTuple):
