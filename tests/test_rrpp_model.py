@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from kneeopt.kinematics.dh import dh_chain, rrpp_dh_rows, rrpp_inverse, rrpp_pose, rrpp_poses
+from kneeopt.kinematics.mobility import mobility
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.state import Kinematics
-from kneeopt.kinematics.mobility import mobility
 from kneeopt.knee4dof.model import (
     LIGAMENTS,
     RADIUS,
