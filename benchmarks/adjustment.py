@@ -2,8 +2,8 @@
 
 Run from the project root: ``PYTHONPATH=. python benchmarks/adjustment.py``. The reached poses come from
 ``problems/arredondo2019_mri.toml``'s pipeline (placement, sequential start, closest-pose NLP); the timed part is
-the adjustment only. IPOPT's time is its solve (the NLP's CasADi build is printed beside it); Gauss-Newton is the
-thesis's, one ligament after another, in the same process. Target: IPOPT under 0.5 s.
+the adjustment only. IPOPT's time counts building the NLP with CasADi and solving it (both are printed);
+Gauss-Newton is the thesis's, one ligament after another, in the same process. Target: IPOPT under 0.5 s.
 """
 
 from __future__ import annotations
@@ -51,8 +51,11 @@ def main(repeats: int = 5) -> int:
         rms = np.sqrt(np.mean((after[lig] - prescribed[lig]) ** 2)) * 1e3
         print(f"{lig}: IPOPT rms {rms:.4f} mm (box +-20 mm); Gauss-Newton rms {res[lig].rms * 1e3:.4f} mm, "
               f"{res[lig].iterations} iterations (unbounded)")
-    t1, t2 = float(np.median(ipopt)), float(np.median(gn))
-    print(f"ratio gauss_newton/ipopt: {t2 / t1:.2f}; target ipopt < 0.5 s: {'met' if t1 < 0.5 else 'NOT met'}")
+    t1 = float(np.median(np.add(build, ipopt)))
+    t2 = float(np.median(gn))
+    print(f"IPOPT: build {np.median(build):.4f} s + solve {np.median(ipopt):.4f} s = {t1:.4f} s")
+    print(f"ratio gauss_newton/ipopt: {t2 / t1:.2f}; target ipopt (build + solve) < 0.5 s: "
+          f"{'met' if t1 < 0.5 else 'NOT met'}")
     print(f"ipopt_s={t1:.4f} gauss_newton_s={t2:.4f}")
     return 0
 
