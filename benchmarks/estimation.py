@@ -21,6 +21,11 @@ The last line is ``ipopt_s=T1 ipopt_objective=F1 baseline_s=T2 baseline_objectiv
 
 from __future__ import annotations
 
+import sys as _sys
+from pathlib import Path as _Path
+
+_sys.path.insert(0, str(_Path(__file__).resolve().parents[1]))  # run from a checkout without installing
+
 import argparse
 import time
 from pathlib import Path

@@ -26,11 +26,11 @@ import numpy as np
 
 from ..errors import DataError, UnknownNameError
 from ..kinematics.dh import rrpp_pose
+from ..paths import project_data_file
 from ..units import MM
 
 LIGAMENTS = ("ACL", "PCL", "MCL", "LCL")
 RRPP_JOINTS = ("theta1", "theta2", "p1", "p2")
-DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 
 #: Table 6.1 / section 6.1.1: sphere radius and centre separation [m]
 RADIUS = 25.0 * MM
@@ -85,7 +85,7 @@ def _read_table(path: Path) -> list[dict]:
 
 def table_6_6(path=None) -> Insertions:
     """Table 6.6's adjusted insertion points (from ``data/arredondo2019_table6_6_insertions.csv``) [m]."""
-    path = Path(path) if path else DATA_DIR / "arredondo2019_table6_6_insertions.csv"
+    path = Path(path) if path else project_data_file("arredondo2019_table6_6_insertions.csv")
     rows = _read_table(path)
     try:
         fem = {r["ligament"]: np.array([float(r[f"femur_{k}_mm"]) for k in "xyz"]) * MM for r in rows}
@@ -117,7 +117,7 @@ class PrescribedCurves:
 
 def table_6_5(path=None) -> PrescribedCurves:
     """Table 6.5's prescribed polynomials (from ``data/arredondo2019_table6_5_prescribed.csv``)."""
-    path = Path(path) if path else DATA_DIR / "arredondo2019_table6_5_prescribed.csv"
+    path = Path(path) if path else project_data_file("arredondo2019_table6_5_prescribed.csv")
     rows = _read_table(path)
     try:
         coef = {r["ligament"]: np.array([float(r[f"c{k}"]) for k in range(6, -1, -1)]) for r in rows}
