@@ -92,7 +92,10 @@ class ClosedLoopSolver:
     hold : dict[str, float], optional
         Coordinates (SI) of 1-DoF joints held at given values and removed from the unknowns.
     tol : float
-        Convergence tolerance on every residual [m or rad].
+        Convergence tolerance on every closure residual [m].
+    driver_tol : float
+        Convergence tolerance on the driver equation [rad or m] (1e-12 rad moves a point
+        40 mm away by 4e-11 mm).
     max_iterations : int
     max_jump : float
         Largest tangent-space distance a continuation step may move from its prediction
@@ -100,7 +103,7 @@ class ClosedLoopSolver:
     """
 
     def __init__(self, mech: Mechanism, driver=None, *, hold: dict | None = None, tol: float = 1e-13,
-                 max_iterations: int = 30, max_jump: float = 0.5):
+                 driver_tol: float = 1e-12, max_iterations: int = 30, max_jump: float = 0.5):
         self.mech = mech
         self.terms = closure_terms(mech)
         self.m = sum(t.size for t in self.terms)
@@ -124,6 +127,11 @@ class ClosedLoopSolver:
             self.q_reference[js.idx_q] = value
             self.active[js.idx_v] = False
         self.rows = self.m + (1 if self.driver is not None else 0)
+        self.driver_tol = driver_tol
+        # residuals divided by their tolerances: converged when every entry is at most 1
+        self._inv_tol = np.full(self.rows, 1.0 / tol)
+        if self.driver is not None:
+            self._inv_tol[-1] = 1.0 / driver_tol
 
     # ------------------------------------------------------------------ equations
     def evaluate(self, Q: np.ndarray, targets=None, jacobian: bool = True):
@@ -187,10 +195,10 @@ class ClosedLoopSolver:
         T = None if targets is None else np.broadcast_to(np.asarray(targets, dtype=float), (N,)).copy()
         Q = Q0.copy()
         r, J = self.evaluate(Q, T)
-        err = np.abs(r).max(axis=1) if self.rows else np.zeros(N)
+        err = np.abs(r * self._inv_tol).max(axis=1) if self.rows else np.zeros(N)
         best = err.copy()
         iters = np.zeros(N, dtype=int)
-        done = err <= self.tol
+        done = err <= 1.0
         failed = np.zeros(N, dtype=bool)
         grow = np.zeros(N, dtype=int)
         model = self.model
@@ -212,11 +220,11 @@ class ClosedLoopSolver:
             ri, Ji = self.evaluate(Q[idx], None if T is None else T[idx])
             r[idx] = ri
             J[idx] = Ji
-            ei = np.abs(ri).max(axis=1)
+            ei = np.abs(ri * self._inv_tol).max(axis=1)
             if np.isfinite(max_jump):
                 dif = np.array([pin.difference(model, Q0[i], Q[i]) for i in idx])
                 failed[idx[(dif * dif).sum(axis=1) > max_jump * max_jump]] = True
-            conv = ei <= self.tol
+            conv = ei <= 1.0
             done[idx[conv & ~failed[idx]]] = True
             worse = ei > best[idx]
             grow[idx[worse]] += 1
@@ -553,7 +561,8 @@ def _smooth_chain(model, qa, Q, qb, ok):
     idx = [i for i in range(len(Q)) if ok[i]]
     if len(chain) < 4:
         return np.ones(len(Q), dtype=bool)
-    d = np.array([np.linalg.norm(pin.difference(model, chain[k], chain[k + 1])) for k in range(len(chain) - 1)])
+    D = np.array([pin.difference(model, chain[k], chain[k + 1]) for k in range(len(chain) - 1)])
+    d = np.sqrt((D * D).sum(axis=1))
     med = float(np.median(d))
     bad = d > 3.0 * med + 1e-12
     good = np.ones(len(Q), dtype=bool)
