@@ -10,11 +10,11 @@
   </joint>
   <kneeopt version="1" fixed="tibia" moving="femur">
     <point name="A1" link="tibia" xyz="0.0167 -0.0023 -0.0007" param="a1"/>
-    <point name="A2" link="tibia" xyz="-0.0225 -0.016800000000000002 -0.0060999999999999995" param="a2"/>
+    <point name="A2" link="tibia" xyz="-0.0225 -0.0168 -0.0061" param="a2"/>
     <point name="A3" link="tibia" xyz="-0.0025 0.0188 -0.0108" param="a3"/>
-    <point name="B1" link="femur" xyz="-0.0060999999999999995 0.0068 0.006500000000000001" param="b1f"/>
+    <point name="B1" link="femur" xyz="-0.0061 0.0068 0.0065" param="b1f"/>
     <point name="B2" link="femur" xyz="0.0002 -0.0011 0.0022" param="b2f"/>
-    <point name="A3f" link="femur" xyz="-0.004200000000000001 -0.0006 -0.0081" param="a3f"/>
+    <point name="A3f" link="femur" xyz="-0.0042 -0.0006 -0.0081" param="a3f"/>
     <closure name="d11" type="distance" point1="A1" point2="B1" length="0.0367" param="d11"/>
     <closure name="d22" type="distance" point1="A2" point2="B2" length="0.0446" param="d22"/>
     <driver name="delta" type="angle" vertex="A1" point1="A2" point2="B1"/>

@@ -367,7 +367,7 @@ def load_urdf_visuals(mech: Mechanism):
 
 
 def _fmt(v: float) -> str:
-    return repr(float(v)) if v != 0 else "0"
+    return format(float(v), ".15g") if v != 0 else "0"  # 15 digits: 16.1 mm reads 0.0161, not 0.016100000000000003
 
 
 def mechanism_to_urdf(mech: Mechanism) -> str:
