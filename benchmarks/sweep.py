@@ -1,7 +1,7 @@
 """Benchmark: a 1,000-pose sweep of the spherical knee, Pinocchio solver against the vector method.
 
 Both run in this process on the same driver values (delta across the feasible interval, 0.5 deg
-inside each end); the best of several repeats is reported, as this machine is shared and noisy.
+inside each end); the best of 10 repeats is reported, as this machine is shared and noisy.
 The vector method (seed 000 Eq. 2.1-2.9, vectorised with numpy) is the ceiling: a closed form
 for this one mechanism, where the solver is general.
 
@@ -32,7 +32,7 @@ URDF = Path(__file__).resolve().parents[1] / "urdf" / "ciszkiewicz2014_spherical
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=1000)
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=10)
     args = ap.parse_args(argv)
     mech = load_mechanism(URDF)
     solver = ClosedLoopSolver(mech, "delta")

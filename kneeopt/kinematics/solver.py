@@ -221,10 +221,13 @@ class ClosedLoopSolver:
             r[idx] = ri
             J[idx] = Ji
             ei = np.abs(ri * self._inv_tol).max(axis=1)
-            if np.isfinite(max_jump):
-                dif = np.array([pin.difference(model, Q0[i], Q[i]) for i in idx])
-                failed[idx[(dif * dif).sum(axis=1) > max_jump * max_jump]] = True
             conv = ei <= 1.0
+            if np.isfinite(max_jump):
+                # a jump is judged where Newton stopped: on converged poses, and every few iterations
+                check = idx if (iters[idx[0]] % 4 == 0) else idx[conv]
+                if check.size:
+                    dif = np.array([pin.difference(model, Q0[i], Q[i]) for i in check])
+                    failed[check[(dif * dif).sum(axis=1) > max_jump * max_jump]] = True
             done[idx[conv & ~failed[idx]]] = True
             worse = ei > best[idx]
             grow[idx[worse]] += 1
