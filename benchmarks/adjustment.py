@@ -1,6 +1,6 @@
 """Insertion-point adjustment of the four ligaments over the 60 MRI poses: IPOPT (the NLP layer) and Gauss-Newton.
 
-Run from the project root: ``PYTHONPATH=. python benchmarks/adjustment.py``. The reached poses come from
+Run from the project root: ``python benchmarks/adjustment.py``. The reached poses come from
 ``problems/arredondo2019_mri.toml``'s pipeline (placement, sequential start, closest-pose NLP); the timed part is
 the adjustment only. IPOPT's time counts building the NLP with CasADi and solving it (both are printed);
 Gauss-Newton is the thesis's, one ligament after another, in the same process. Target: IPOPT under 0.5 s.

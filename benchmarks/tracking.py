@@ -1,6 +1,6 @@
 """Benchmark: two-board tracking at 640x480 and 13-image calibration.
 
-Run: PYTHONPATH=. python benchmarks/tracking.py [--shared-data DIR]
+Run: python benchmarks/tracking.py [--shared-data DIR]
 Ends with the line ``tracking_images_per_s=N calibration_s=T``.
 """
 
