@@ -117,7 +117,8 @@ def placements_from_motion(mech: Mechanism, motion: Motion, *, solve: bool = Tru
     With ``solve`` and a driver the mechanism knows (the motion's ``driver_name``), the
     mechanism is solved along the motion's driver values by
     :class:`~kneeopt.kinematics.solver.ClosedLoopSolver`; the motion's poses become the
-    target. Otherwise, or when a value has no real solution, the fixed and moving links
+    target. Otherwise, when a value has no real solution, or when the mechanism has more than
+    one active degree of freedom (one driver does not determine it), the fixed and moving links
     are placed by the poses (see :func:`placements_from_poses`), with a note saying why.
     """
     notes = []
@@ -140,7 +141,14 @@ def placements_from_motion(mech: Mechanism, motion: Motion, *, solve: bool = Tru
                 notes.append(f"motion not solved: {exc}")
                 path = None
             if path is not None and path.feasible.all():
+                from ..kinematics.mobility import mobility
+
                 Q = np.array([s.q for s in path.solutions])
+                active = mobility(mech, Q[0]).active
+                if active > 1:
+                    notes.append(f"the mechanism moves with {active} degrees of freedom, which one driver does not "
+                                 f"determine: bodies placed by the motion's poses")
+                    return placements_from_poses(mech, motion, notes)
                 pl = placements_from_configurations(mech, Q, driver=motion.driver, driver_name=driver.name,
                                                     driver_unit=driver.unit)
                 return Placements(pl.links, pl.reached, _oriented(mech, motion), pl.driver, pl.driver_name,
