@@ -22,6 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="kneeopt",
         description="Closed-loop kinematic models of the human knee: motion, fits, measurement, views.",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"kneeopt {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(f"kneeopt.commands.{name}").register(sub)
