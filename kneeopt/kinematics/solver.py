@@ -380,11 +380,10 @@ class ClosedLoopSolver:
             sols[i] = self._solutions(q[None, :], np.array([it]), r[None, :])[0]
             seg[i] = state["segment"]
 
-        done = 0
+        pending = []  # gaps between solved anchors, filled once the next anchor is known too
         for k, a in enumerate(anchors):
             sequential(a)
             if k == 0:
-                done += 1
                 if progress:
                     progress(1)
                 continue
@@ -392,7 +391,7 @@ class ClosedLoopSolver:
             inner = list(range(prev + 1, a))
             if inner:
                 if sols[prev] is not None and sols[a] is not None and seg[prev] == seg[a]:
-                    self._fill(values, sols, seg, anchors, k, inner)
+                    pending.append(k)
                 else:
                     # the branch ends (or starts) in this gap: walk it pose by pose, then redo the anchor
                     if sols[prev] is not None:
@@ -403,8 +402,13 @@ class ClosedLoopSolver:
                     sols[a] = None
                     seg[a] = -1
                     sequential(a)
+            for g in [g for g in pending if g < k]:
+                self._fill(values, sols, seg, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
+                pending.remove(g)
             if progress:
                 progress(a - anchors[k - 1])
+        for g in pending:
+            self._fill(values, sols, seg, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
         result = PathResult(values, sols)
         if find_intervals:
             for s in sorted(set(seg[seg >= 0])):
@@ -421,8 +425,9 @@ class ClosedLoopSolver:
     def _fill(self, values, sols, seg, anchors, k, inner):
         """Solve the values between two anchors of one branch together.
 
-        Each is predicted by cubic Hermite interpolation between the anchors (their
-        positions and curve tangents, in the chart of the first anchor), then all are
+        Each is predicted by Hermite interpolation between the anchors (their positions and
+        curve tangents, and the neighbouring anchors' positions, in the chart of the first
+        anchor: a polynomial of degree up to 5 in the driver), then all are
         corrected by one batched Newton; a solution that moves from its prediction by
         more than half the anchors' distance counts as a branch jump and is redone by
         stepping along the branch.
@@ -434,11 +439,22 @@ class ClosedLoopSolver:
         Db = pin.difference(self.model, qa, qb)
         tb = pin.dDifference(self.model, qa, qb, pin.ArgumentPosition.ARG1) @ Tan[1]
         h = vb - va
+        # Hermite conditions at both anchors, plus the neighbouring anchors of the same branch
+        # where they exist: a polynomial of degree up to 5 in s = (v - va) / h, in qa's chart
+        rows = [(0.0, 0, np.zeros(self.nv)), (0.0, 1, h * Tan[0]), (1.0, 0, Db), (1.0, 1, h * tb)]
+        for j in (k - 2, k + 1):
+            if 0 <= j < len(anchors):
+                n = anchors[j]
+                if sols[n] is not None and seg[n] == seg[a]:
+                    rows.append(((values[n] - va) / h, 0, pin.difference(self.model, qa, sols[n].q)))
+        deg = len(rows)
+        M = np.zeros((deg, deg))
+        for r_, (sv, der, _) in enumerate(rows):
+            for p in range(deg):
+                M[r_, p] = sv**p if der == 0 else (p * sv ** (p - 1) if p > 0 else 0.0)
+        C = np.linalg.solve(M, np.array([rw[2] for rw in rows]))
         s_ = (values[inner] - va) / h
-        h01 = s_ * s_ * (3.0 - 2.0 * s_)
-        h10 = s_ * (1.0 - s_) ** 2
-        h11 = s_ * s_ * (s_ - 1.0)
-        D = h01[:, None] * Db + h * (h10[:, None] * Tan[0] + h11[:, None] * tb)
+        D = np.vander(s_, deg, increasing=True) @ C
         Q0 = np.array([pin.integrate(self.model, qa, d) for d in D])
         tight = 0.1 * float(np.linalg.norm(Db)) + 1e-12
         Q, it, ok, r = self.newton(Q0, values[inner], max_jump=tight)
