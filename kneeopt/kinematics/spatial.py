@@ -232,3 +232,21 @@ def grood_suntay_array(T: np.ndarray) -> np.ndarray:
     alpha = np.arctan2(T[:, 1, 0], T[:, 1, 1])
     gamma = np.arctan2(-T[:, 0, 2], T[:, 2, 2])
     return np.column_stack([alpha, beta, gamma, T[:, :3, 3]])
+
+
+def axis_angles_and_distances(poses_a, poses_b) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pose comparison of two pose sets (n, 4, 4).
+
+    Returns
+    -------
+    axis_angles : (n, 3) [rad]
+        Angle between each axis (x, y, z) of ``poses_a`` and the same axis of ``poses_b``
+        (atan2 of ``|a x b|`` and ``a . b``: exact near zero, where arccos is not).
+    distances : (n,) [m]
+        Distance between the origins.
+    """
+    A = np.asarray(poses_a, dtype=float).reshape(-1, 4, 4)
+    B = np.asarray(poses_b, dtype=float).reshape(-1, 4, 4)
+    cos = np.einsum("nik,nik->nk", A[:, :3, :3], B[:, :3, :3])
+    sin = np.linalg.norm(np.cross(A[:, :3, :3], B[:, :3, :3], axis=1), axis=1)  # columns are the axes
+    return np.arctan2(sin, cos), np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)

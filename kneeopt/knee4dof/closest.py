@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import UnknownNameError
 from ..kinematics.dh import _slides_xz, rrpp_poses
+from ..kinematics.spatial import axis_angles_and_distances
 from ..units import DEG, MM
 
 
@@ -112,13 +113,7 @@ def sequential_closest(goals: np.ndarray, r: float, *, axis: str = "x", componen
 
 def pose_errors(reached: np.ndarray, goals: np.ndarray) -> PoseErrors:
     """Axis angles (n, 3) [rad] and origin distances (n,) [m] between reached and goal poses (n, 4, 4)."""
-    A = np.asarray(reached, dtype=float).reshape(-1, 4, 4)
-    B = np.asarray(goals, dtype=float).reshape(-1, 4, 4)
-    cos = np.einsum("nik,nik->nk", A[:, :3, :3], B[:, :3, :3])
-    # atan2 of |a x b| and a . b keeps full precision near zero
-    cross = np.linalg.norm(np.cross(A[:, :3, :3].transpose(0, 2, 1), B[:, :3, :3].transpose(0, 2, 1)), axis=2)
-    ang = np.arctan2(cross, cos)
-    dist = np.linalg.norm(A[:, :3, 3] - B[:, :3, 3], axis=1)
+    ang, dist = axis_angles_and_distances(reached, goals)
     return PoseErrors(ang, dist)
 
 

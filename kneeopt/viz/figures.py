@@ -212,8 +212,9 @@ def pose_errors(goal, reached) -> tuple[np.ndarray, np.ndarray]:
         from ..errors import DataError
 
         raise DataError(f"goal has {len(G)} poses, reached {len(R)}")
-    cos = np.clip(np.einsum("nik,nik->nk", G[:, :3, :3], R[:, :3, :3]), -1.0, 1.0)
-    return np.arccos(cos), np.linalg.norm(G[:, :3, 3] - R[:, :3, 3], axis=1)
+    from ..kinematics.spatial import axis_angles_and_distances
+
+    return axis_angles_and_distances(G, R)
 
 
 def plot_pose_errors(goal, reached, x=None, path=None, title: str | None = None,

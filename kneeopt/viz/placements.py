@@ -64,8 +64,10 @@ class Placements:
             return None
         D = np.einsum("nij,njk->nik", inverse_pose(self.target), self.reached)
         pos = float(np.linalg.norm(D[:, :3, 3], axis=1).max())
-        c = np.clip((np.trace(D[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-        return pos, float(np.arccos(c).max())
+        R = D[:, :3, :3]
+        c = (np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0
+        s = 0.5 * np.linalg.norm(np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], 1), axis=1)
+        return pos, float(np.arctan2(s, c).max())  # atan2 keeps small angles exact (arccos does not)
 
 
 def placements_from_configurations(mech: Mechanism, Q, *, driver=None, driver_name=None,
