@@ -61,6 +61,9 @@ def test_jacobian_matches_finite_differences(mname, kind, name, rng):
     for _ in range(5):
         q = random_configuration(mech.model, rng, 0.5)
         J = np.asarray(obj.jacobian(bk.update(q[None, :])))[0].reshape(-1, mech.model.nv)
+        v_both, J_both = obj.value_and_jacobian(bk)
+        assert np.allclose(np.asarray(v_both).reshape(-1), np.asarray(obj.value(bk)).reshape(-1), atol=1e-15)
+        assert np.allclose(np.asarray(J_both)[0].reshape(J.shape), J, atol=1e-15)
         Jfd = fd_jacobian_on_manifold(f, mech.model, q).reshape(J.shape)
         assert np.allclose(J, Jfd, atol=1e-7 * max(1.0, np.abs(Jfd).max())), (name, J, Jfd)
 

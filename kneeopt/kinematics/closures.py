@@ -35,6 +35,10 @@ class ClosureTerm:
     def jacobian(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
+        """Both at once; a term may override it to share intermediate results."""
+        return self.value(bk), self.jacobian(bk)
+
 
 class CoincidenceTerm(ClosureTerm):
     """``p1 - p2 = 0``: a spherical pair that cuts a loop (3 equations)."""
@@ -60,10 +64,14 @@ class DistanceTerm(ClosureTerm):
         return np.sqrt(np.einsum("ni,ni->n", d, d))[:, None] - self.length
 
     def jacobian(self, bk):
+        return self.value_and_jacobian(bk)[1]
+
+    def value_and_jacobian(self, bk):
         d = bk.position(self.closure.point1) - bk.position(self.closure.point2)
-        u = d / np.sqrt(np.einsum("ni,ni->n", d, d))[:, None]
+        n = np.sqrt(np.einsum("ni,ni->n", d, d))
+        u = d / n[:, None]
         dJ = bk.linear_jacobian(self.closure.point1) - bk.linear_jacobian(self.closure.point2)
-        return np.einsum("ni,niv->nv", u, dJ)[:, None, :]
+        return (n - self.length)[:, None], np.einsum("ni,niv->nv", u, dJ)[:, None, :]
 
 
 class SpherePlaneTerm(ClosureTerm):

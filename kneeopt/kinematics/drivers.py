@@ -34,6 +34,10 @@ class Driver:
     def jacobian(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
+        """Both at once; a driver may override it to share intermediate results."""
+        return self.value(bk), self.jacobian(bk)
+
     def check(self, v: float) -> None:
         """Raise :class:`DriverRangeError` when ``v`` [SI] is outside the admissible range."""
         lo, hi = self.range
@@ -115,19 +119,25 @@ class PointAngleDriver(Driver):
         return np.arctan2(np.sqrt((c * c).sum(axis=1)), (u * w).sum(axis=1))
 
     def jacobian(self, bk):
+        return self.value_and_jacobian(bk)[1]
+
+    def value_and_jacobian(self, bk):
         u, w = self._vectors(bk)
         nu = np.sqrt((u * u).sum(axis=1))[:, None]
         nw = np.sqrt((w * w).sum(axis=1))[:, None]
         uh, wh = u / nu, w / nw
         c = (uh * wh).sum(axis=1)[:, None]
-        s = np.sqrt(np.maximum(1.0 - c * c, 1e-300))
+        x = _cross(uh, wh)
+        s = np.sqrt((x * x).sum(axis=1))[:, None]  # sin of the angle, exact near 0 and pi
+        angle = np.arctan2(s[:, 0], c[:, 0])
+        s = np.maximum(s, 1e-300)
         Jv = bk.linear_jacobian(self.vertex)
         gu = (wh - c * uh) / (nu * s)
         gw = (uh - c * wh) / (nw * s)
         # d(angle) = -(gu . du + gw . dw), du = J1 - Jv, dw = J2 - Jv
         g = gu[:, :, None] * bk.linear_jacobian(self.p1) + gw[:, :, None] * bk.linear_jacobian(self.p2) \
             - (gu + gw)[:, :, None] * Jv
-        return -g.sum(axis=1)
+        return angle, -g.sum(axis=1)
 
 
 def _cross(u, w):

@@ -145,14 +145,17 @@ class ClosedLoopSolver:
         J = np.empty((N, self.rows, self.nv)) if jacobian else None
         i = 0
         for t in self.terms:
-            r[:, i:i + t.size] = t.value(bk)
             if jacobian:
-                J[:, i:i + t.size] = t.jacobian(bk)
+                r[:, i:i + t.size], J[:, i:i + t.size] = t.value_and_jacobian(bk)
+            else:
+                r[:, i:i + t.size] = t.value(bk)
             i += t.size
         if self.driver is not None:
-            r[:, i] = self.driver.value(bk) - (0.0 if targets is None else targets)
             if jacobian:
-                J[:, i] = self.driver.jacobian(bk)
+                v, J[:, i] = self.driver.value_and_jacobian(bk)
+            else:
+                v = self.driver.value(bk)
+            r[:, i] = v - (0.0 if targets is None else targets)
         return r, J
 
     def closure_residual(self, Q: np.ndarray) -> np.ndarray:

@@ -172,21 +172,28 @@ class BatchKinematics:
         R[:] = self._R0
         J = np.zeros((N, F, 6, nv)) if jacobians else None
         model, data, moving = self.model, self.data, self._moving
-        oMf = data.oMf
-        getJ = pin.getFrameJacobian
-        for i in range(N):
+        if moving:
+            # Pinocchio pose by pose (only the frames needed), collected in lists, stored at once
+            upd, getJ = pin.updateFramePlacement, pin.getFrameJacobian
+            kin = pin.computeJointJacobians if jacobians else pin.forwardKinematics
+            pos, rot, jac = [], [], []
+            frames = [(f, r) for _, f, r in moving]
+            for i in range(N):
+                kin(model, data, Q[i])
+                for f, r in frames:
+                    M = upd(model, data, f)
+                    pos.append(M.translation)
+                    if r:
+                        rot.append(M.rotation)
+                    if jacobians:
+                        jac.append(getJ(model, data, f, _LWA))
+            ks = [k for k, _, _ in moving]
+            P[:, ks] = np.array(pos).reshape(N, len(ks), 3)
+            kr = [k for k, _, r in moving if r]
+            if kr:
+                R[:, kr] = np.array(rot).reshape(N, len(kr), 3, 3)
             if jacobians:
-                pin.computeJointJacobians(model, data, Q[i])
-                pin.updateFramePlacements(model, data)
-            else:
-                pin.framesForwardKinematics(model, data, Q[i])
-            for k, f, rot in moving:
-                M = oMf[f]
-                P[i, k] = M.translation
-                if rot:
-                    R[i, k] = M.rotation
-                if jacobians:
-                    J[i, k] = getJ(model, data, f, _LWA)
+                J[:, ks] = np.array(jac).reshape(N, len(ks), 6, nv)
         self.Q, self.P, self.R, self.J = Q, P, R, J
         self.stamp += 1
         return self
