@@ -14,7 +14,8 @@ _PANELS = ((r"$\beta$ adduction(+) [deg]", 1, DEG), (r"$\gamma$ internal rotatio
            ("$p_x$ [mm]", 3, MM), ("$p_y$ [mm]", 4, MM), ("$p_z$ [mm]", 5, MM))
 
 
-def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, others: dict | None = None):
+def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, others: dict | None = None,
+               dense=None):
     """The figure (a ``matplotlib.figure.Figure``) of a fit.
 
     Parameters
@@ -25,6 +26,9 @@ def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, othe
         A fitted offset of the reference origin [mm], added to the reference translations.
     others : dict[str, Motion], optional
         More curves (e.g. the initial model), drawn dashed.
+    dense : Motion, optional
+        The fitted mechanism's motion on a fine grid of the driver: drawn as the fitted line,
+        with the fitted samples as crosses (the error panel stays at the samples).
     """
     import matplotlib
 
@@ -37,11 +41,14 @@ def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, othe
         ref = ref.copy()
         ref[:, 3:] += np.asarray(offset_mm, dtype=float) * MM
     fit = fitted.grood_suntay()
-    curves = [("fitted", fit, "-", None)] + [(k, m.grood_suntay(), "--", None) for k, m in (others or {}).items()]
+    line = dense.grood_suntay() if dense is not None else fit
+    curves = [("fitted", line, "-", None)] + [(k, m.grood_suntay(), "--", None) for k, m in (others or {}).items()]
     for ax, (label, col, unit) in zip(axes.flat, _PANELS):
         for name, gs, style, _ in curves:
             o = np.argsort(gs[:, 0])
             ax.plot(gs[o, 0] / DEG, gs[o, col] / unit, style, label=name)
+        if dense is not None:
+            ax.plot(fit[:, 0] / DEG, fit[:, col] / unit, "x", ms=4, color="C0", label="fitted, samples")
         ax.plot(ref[:, 0] / DEG, ref[:, col] / unit, "o", ms=4, mfc="none", label="reference")
         ax.set_xlabel(r"flexion $\alpha$ [deg]")
         ax.set_ylabel(label)
@@ -62,13 +69,13 @@ def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, othe
     return fig
 
 
-def save_fit_figure(fitted, reference, path, title: str | None = None, offset_mm=None, others=None):
+def save_fit_figure(fitted, reference, path, title: str | None = None, offset_mm=None, others=None, dense=None):
     """Write :func:`fit_figure` atomically to ``path`` (PNG or SVG by suffix); returns the path."""
     import matplotlib.pyplot as plt
 
     from ..io.files import atomic_save_figure
 
-    fig = fit_figure(fitted, reference, title, offset_mm, others)
+    fig = fit_figure(fitted, reference, title, offset_mm, others, dense)
     try:
         return atomic_save_figure(fig, path, dpi=130, bbox_inches="tight")
     finally:

@@ -10,13 +10,31 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def _dense_fit(res, n: int = 121):
+    """The fitted mechanism's motion on a fine grid between its first and last samples, or None."""
+    import numpy as np
+
+    from ..errors import KneeoptError
+    from ..kinematics.sweep import sweep
+
+    values = res.spec.driver_values()
+    order = np.argsort(values)
+    grid = np.linspace(values[order[0]], values[order[-1]], n)
+    try:
+        out = sweep(res.solution.mechanism, res.spec.driver, grid,
+                    q_start=res.solution.configurations[order[0]], find_intervals=False)
+    except KneeoptError:
+        return None
+    return out.motion
+
+
 def _estimation(res, out_dir: Path) -> list[Path]:
     from ..nlp.estimation import translation_offset_mm
     from .nlp_figures import save_fit_figure
 
     return [save_fit_figure(res.fitted_motion, res.spec.reference, out_dir / "fit.png",
                             title=f"{res.spec.name}: fitted (solid) vs reference (dots)",
-                            offset_mm=translation_offset_mm(res))]
+                            offset_mm=translation_offset_mm(res), dense=_dense_fit(res))]
 
 
 def _knee4dof(out, out_dir: Path) -> list[Path]:
