@@ -140,3 +140,18 @@ def test_free_tibia_has_the_same_motion(mech, free, rng):
         Tf = kin.update(sol.q, jacobians=False).relative_pose()
         back = rrpp_pose(*rrpp_inverse(Tf, RADIUS), RADIUS)
         np.testing.assert_allclose(back, Tf, atol=1e-12)
+
+
+def test_undetermined_knee_coordinates_stay_put_in_a_sweep(mech):
+    """Driven by theta1 alone, the knee's other coordinates are free: the ligament chains follow the
+    tibia and theta2, p1, p2 keep their reference (or held) values, exactly."""
+    from kneeopt.kinematics.sweep import sweep
+
+    js = mech.pinocchio.joints
+    for hold, p1 in ((None, 0.0), ({"p1": 0.002}, 0.002)):
+        res = sweep(mech, "theta1", np.radians(np.arange(0.0, 91.0, 15.0)), hold=hold, find_intervals=False)
+        assert res.feasible.all() and res.residual.max() < 1e-12
+        assert np.allclose(res.q[:, js["theta1"].idx_q], np.radians(np.arange(0.0, 91.0, 15.0)), atol=1e-12)
+        assert np.abs(res.q[:, js["theta2"].idx_q]).max() < 1e-12
+        assert np.abs(res.q[:, js["p2"].idx_q]).max() < 1e-12
+        assert np.abs(res.q[:, js["p1"].idx_q] - p1).max() < 1e-12

@@ -127,6 +127,15 @@ class ClosedLoopSolver:
             self.q_reference[js.idx_q] = value
             self.active[js.idx_v] = False
         self.rows = self.m + (1 if self.driver is not None else 0)
+        # Where the equations leave freedom, the side chains that close loops (ligament chains) move
+        # first and the joints between the fixed and the moving link (the knee's own) only as far as
+        # the equations need: coordinates nothing determines keep their values.
+        self.knee_dofs = np.zeros(self.nv, dtype=bool)
+        for jname in _path_joints(mech):
+            js = mech.pinocchio.joints.get(jname)
+            if js is not None:
+                self.knee_dofs[js.idx_v:js.idx_v + js.nv] = True
+        self._side_chains_first = True
         self.driver_tol = driver_tol
         # residuals divided by their tolerances: converged when every entry is at most 1
         self._inv_tol = np.full(self.rows, 1.0 / tol)
@@ -180,8 +189,21 @@ class ClosedLoopSolver:
                 dx = np.linalg.solve(Ja, r[:, :, None])[:, :, 0]
             except np.linalg.LinAlgError:
                 dx = None
-        if dx is None:
-            dx = np.einsum("nij,nj->ni", np.linalg.pinv(Ja, rcond=1e-12), r)
+        if dx is None:  # under- or over-determined: minimum-norm least squares, side chains first
+            knee = self.knee_dofs[self.active]
+            if knee.all() or not knee.any() or not self._side_chains_first:
+                dx = np.einsum("nij,nj->ni", np.linalg.pinv(Ja, rcond=1e-12), r)
+            else:
+                Js, Jk = Ja[:, :, ~knee], Ja[:, :, knee]
+                Js_pinv = np.linalg.pinv(Js, rcond=1e-12)
+                # the part of r the side chains cannot reach, and the knee coordinates' least move for it
+                Pk = Jk - Js @ (Js_pinv @ Jk)
+                rk = r - np.einsum("nij,nj->ni", Js, np.einsum("nij,nj->ni", Js_pinv, r))
+                dk = np.einsum("nij,nj->ni", np.linalg.pinv(Pk, rcond=1e-12), rk)
+                ds = np.einsum("nij,nj->ni", Js_pinv, r - np.einsum("nij,nj->ni", Jk, dk))
+                dx = np.empty((Ja.shape[0], Ja.shape[2]))
+                dx[:, knee] = dk
+                dx[:, ~knee] = ds
         dq = np.zeros((J.shape[0], self.nv))
         dq[:, self.active] = dx
         return dq
@@ -270,11 +292,24 @@ class ClosedLoopSolver:
                 raise ValueError("this solver has a driver: give a target value")
             self.driver.check(target)
         q0 = self.q_reference if q_guess is None else np.asarray(q_guess, dtype=float)
-        Q, it, ok, r = self.newton(q0[None, :], None if self.driver is None else target)
+        Q, it, ok, r = self._assemble(q0, None if self.driver is None else target)
         if not ok[0]:
             raise InfeasiblePoseError(self._fail_message(target, r[0]), driver_value=target,
                                       residual=float(np.abs(r[0]).max()))
         return self._solutions(Q, it, r)[0]
+
+    def _assemble(self, q0: np.ndarray, target, max_jump: float = np.inf):
+        """Newton from one guess; far from a solution, where the side chains alone may not get
+        there, every joint is let help."""
+        Q, it, ok, r = self.newton(q0[None, :], target, max_jump=max_jump)
+        if not ok[0] and self.knee_dofs.any() and not self.knee_dofs.all():
+            self._side_chains_first = False
+            try:
+                Q, it2, ok, r = self.newton(q0[None, :], target, max_jump=max_jump)
+                it = it + it2
+            finally:
+                self._side_chains_first = True
+        return Q, it, ok, r
 
     def _fail_message(self, target, r):
         msg = "no real solution of the closures"
@@ -373,7 +408,7 @@ class ClosedLoopSolver:
             if out is None:
                 # start (or restart) a branch: assemble from the last solution or from the guess
                 q0 = state["history"][-1][1] if state["history"] else guess
-                Q, it, ok, r = self.newton(q0[None, :], v)
+                Q, it, ok, r = self._assemble(q0, v)
                 if not ok[0]:
                     return
                 state["history"] = [(v, Q[0])]
@@ -561,6 +596,21 @@ class ClosedLoopSolver:
             if np.linalg.norm(pin.difference(model, q, x)) > 4 * ds + 1e-9:
                 return None
         return None
+
+
+def _path_joints(mech: Mechanism) -> set[str]:
+    """Joints on the tree path between the fixed and the moving link."""
+    parent = {j.child: j for j in mech.joints}
+
+    def up(link):
+        out = []
+        while link in parent:
+            out.append(parent[link].name)
+            link = parent[link].parent
+        return out
+
+    a, b = up(mech.fixed_link), up(mech.moving_link)
+    return set(a) ^ set(b)
 
 
 def _lagrange(model, history, q_base, targets):
