@@ -155,3 +155,12 @@ def test_undetermined_knee_coordinates_stay_put_in_a_sweep(mech):
         assert np.abs(res.q[:, js["theta2"].idx_q]).max() < 1e-12
         assert np.abs(res.q[:, js["p2"].idx_q]).max() < 1e-12
         assert np.abs(res.q[:, js["p1"].idx_q] - p1).max() < 1e-12
+
+
+def test_feasible_interval_of_a_multi_dof_driver_is_its_joint_range(mech):
+    """theta1 of the 4-DoF knee: the ligament chains follow everywhere, so the interval is the joint's limits."""
+    from kneeopt.kinematics.sweep import sweep
+
+    res = sweep(mech, "theta1", np.radians([0.0, 30.0]))
+    j = mech.joint("theta1")
+    assert res.intervals == [[pytest.approx(j.lower), pytest.approx(j.upper)]]

@@ -525,6 +525,13 @@ class ClosedLoopSolver:
         lo_range, hi_range = self.driver.range
         limit = hi_range if direction > 0 else lo_range
         q, v = sol.q, float(sol.driver_value)
+        _, J = self.evaluate(q[None, :], 0.0)
+        Jc = J[0, : self.m][:, self.active]
+        sv = np.linalg.svd(Jc, compute_uv=False) if Jc.size else np.zeros(0)
+        nullity = Jc.shape[1] - int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
+        if nullity != 1:
+            # the closures leave more (or less) than a curve: march along the driver instead
+            return self._interval_end_by_steps(sol, direction, limit, resolution)
         t, rate = self._curve_tangent(q, direction)
         ds = 0.02  # [tangent norm] initial arclength step
         for _ in range(2000):
@@ -558,6 +565,32 @@ class ClosedLoopSolver:
             q, v, t, rate = q_new, v_new, t_new, rate_new
             ds = min(ds * 1.5, 0.1)
         return float(v)
+
+    def _interval_end_by_steps(self, sol, direction, limit, resolution):
+        """End of the driver's feasible interval by continuation in driver steps and bisection."""
+        step = 1.0 * DEG if self.driver.unit == "rad" else 1.0 * MM
+        good_v, good_q = float(sol.driver_value), sol.q
+        history = [(good_v, good_q)]
+        while True:
+            v = good_v + direction * step
+            if (v - limit) * direction >= 0:
+                v = limit
+            out = self._advance(history, v, resolution / 4)
+            if out is None:
+                bad_v = v
+                good_v, good_q = history[-1]
+                break
+            good_v, good_q = v, out[0]
+            if v == limit:
+                return float(limit)
+        while abs(bad_v - good_v) > resolution:
+            mid = 0.5 * (good_v + bad_v)
+            Q, _, ok, _ = self.newton(good_q[None, :], mid, max_jump=self.max_jump)
+            if ok[0]:
+                good_v, good_q = mid, Q[0]
+            else:
+                bad_v = mid
+        return float(good_v)
 
     def _curve_tangent(self, q, direction, previous=None):
         """Unit tangent (nv,) of the closures' solution curve at ``q`` and the driver's rate along it.
