@@ -82,15 +82,14 @@ class _Reader:
 def _parse_xml(text: str, source: str):
     try:
         from lxml import etree as LET  # yourdfpy depends on lxml: line numbers for messages
-
-        parser = LET.XMLParser(remove_comments=True)
-        return LET.fromstring(text.encode("utf-8"), parser)
     except ImportError:  # pragma: no cover
         try:
             return ET.fromstring(text)
         except ET.ParseError as exc:
             raise ModelError(f"not well-formed XML ({exc})", source=source) from None
-    except Exception as exc:  # lxml.etree.XMLSyntaxError
+    try:
+        return LET.fromstring(text.encode("utf-8"), LET.XMLParser(remove_comments=True))
+    except LET.XMLSyntaxError as exc:
         raise ModelError(f"not well-formed XML ({exc})", source=source) from None
 
 

@@ -127,7 +127,7 @@ def sensitivity_matrix(spec: EstimationSpec, Q: np.ndarray, ranges: dict):
 
 def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_nominal: bool = False) -> SensitivityResult:
     """Seed 000 Eq. 2.21-2.22 for every free parameter at +-``delta_mm``, and the analytic matrix."""
-    from ..errors import DataError
+    from ..errors import DataError, KneeoptError
 
     if not np.isfinite(delta_mm) or delta_mm <= 0:
         raise DataError(f"--delta-mm must be a positive number, got {delta_mm:g}")
@@ -156,7 +156,7 @@ def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_no
             m = mech.with_parameters({n: p.display_value + sign * delta_mm}, display=True)
             try:
                 motion, ok, _ = _motion(m, spec)
-            except Exception as exc:  # noqa: BLE001 - any failure to assemble counts as lost
+            except KneeoptError as exc:  # a perturbed model that cannot be assembled counts as lost
                 ok, motion = np.zeros(len(spec.reference), dtype=bool), None
                 notes.append(f"{'+' if sign > 0 else '-'}{delta_mm:g} mm: {exc}")
             if not ok.all():
