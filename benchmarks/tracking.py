@@ -46,6 +46,22 @@ def main() -> None:
     dt = time.perf_counter() - t0
     ok = len(res.succeeded)
     print(f"tracked {ok}/{len(images)} synthetic 640x480 frames with two chessboards in {dt:.3f} s")
+    # baseline in the same process: OpenCV alone, the least any tracker must do per image
+    # (both chessboards found with the fast check, one solvePnP each; no subpixel refinement)
+    import cv2
+
+    K, dist = np.asarray(cam.camera_matrix), np.asarray(cam.dist_coeffs)
+    boards = [(b, np.asarray(b.object_points(), dtype=np.float32)) for b in (thigh, shank)]
+    t0 = time.perf_counter()
+    for img in images:
+        gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        for b, obj in boards:
+            found, corners = cv2.findChessboardCorners(gray, (b.cols, b.rows), flags=cv2.CALIB_CB_FAST_CHECK)
+            if found:
+                cv2.solvePnP(obj, corners, K, dist)
+    base = time.perf_counter() - t0
+    print(f"OpenCV alone (detection + solvePnP, no refinement, no relative poses): {len(images) / base:.1f} "
+          f"images/s; kneeopt's tracking takes {dt / base:.2f} times as long")
 
     left = sorted((Path(args.shared_data) / "opencv_chessboard").glob("left*.jpg"))
     if len(left) == 13:
