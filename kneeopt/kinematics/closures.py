@@ -8,13 +8,15 @@ one place. Residuals are in metres.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 
 from ..model.mechanism import Closure, Mechanism
 from .state import BatchKinematics
 
 
-class ClosureTerm:
+class ClosureTerm(ABC):
     """Base: ``size`` equations; ``value(bk)`` (N, size) [m] and ``jacobian(bk)`` (N, size, nv).
 
     ``frames`` and ``oriented`` name the frames the term reads.
@@ -29,11 +31,13 @@ class ClosureTerm:
         self.name = closure.name
         self.frames = (closure.point1, closure.point2)
 
-    def value(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def value(self, bk: BatchKinematics) -> np.ndarray:
+        """Residual (N, size) [m] at the batch's configurations."""
 
-    def jacobian(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def jacobian(self, bk: BatchKinematics) -> np.ndarray:
+        """Residual Jacobian (N, size, nv) with respect to the tangent of the configuration."""
 
     def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
         """Both at once; a term may override it to share intermediate results."""

@@ -9,6 +9,8 @@ over a batch, and its admissible range.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 
 from ..errors import DriverRangeError, UnknownNameError
@@ -19,7 +21,7 @@ from .state import BatchKinematics
 FLEXION_NAMES = ("flexion", "alpha")
 
 
-class Driver:
+class Driver(ABC):
     """Base: ``name``, ``unit`` ('rad' or 'm'), ``range`` (lo, hi) SI, ``value`` and ``jacobian``."""
 
     name: str
@@ -28,11 +30,13 @@ class Driver:
     frames: tuple[str, ...] = ()
     oriented: tuple[str, ...] = ()
 
-    def value(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def value(self, bk: BatchKinematics) -> np.ndarray:
+        """Driver value (N,) [rad or m] at the batch's configurations."""
 
-    def jacobian(self, bk: BatchKinematics) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def jacobian(self, bk: BatchKinematics) -> np.ndarray:
+        """Driver Jacobian (N, nv) with respect to the tangent of the configuration."""
 
     def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
         """Both at once; a driver may override it to share intermediate results."""

@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import os
 import tomllib
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -170,16 +171,18 @@ class RunReport:
         return self.status == "solved"
 
 
-class ProblemKind:
+class ProblemKind(ABC):
     """Base of a problem kind (see the module docstring)."""
 
     name: str = ""
 
-    def load(self, table: Table, source: Path):  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def load(self, table: Table, source: Path):
+        """The validated spec of a problem file's table (errors name the file and the key)."""
 
-    def run(self, spec, out_dir: Path, progress=None) -> RunReport:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def run(self, spec, out_dir: Path, progress=None) -> RunReport:
+        """Solve ``spec``, write its result files into ``out_dir`` and report."""
 
 
 def register_kind(kind: ProblemKind) -> ProblemKind:

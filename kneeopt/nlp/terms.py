@@ -29,6 +29,7 @@ checks every shipped term's gradient against finite differences. Example::
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -64,13 +65,14 @@ class TermOutput:
     units: dict = field(default_factory=dict)
 
 
-class ResidualTerm:
+class ResidualTerm(ABC):
     """Base of every residual term: a ``name`` and ``build(ctx) -> TermOutput``."""
 
     name: str = "term"
 
-    def build(self, ctx) -> TermOutput:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abstractmethod
+    def build(self, ctx) -> TermOutput:
+        """Residual expressions of this term for the problem being built (see :class:`TermOutput`)."""
 
 
 # --------------------------------------------------------------------------- Grood-Suntay error (seed 000 Eq. 2.21)
