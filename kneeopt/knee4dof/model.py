@@ -18,13 +18,13 @@ shipped files use Table 6.6's adjusted points.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError, UnknownNameError
+from ..io.tables import column_index, numeric_column, read_table
 from ..kinematics.dh import rrpp_pose
 from ..paths import project_data_file
 from ..units import MM
@@ -75,23 +75,15 @@ class Insertions:
                 for n in LIGAMENTS}
 
 
-def _read_table(path: Path) -> list[dict]:
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read table ({exc.strerror})") from None
-    return list(csv.DictReader(lines))
-
-
 def table_6_6(path=None) -> Insertions:
     """Table 6.6's adjusted insertion points (from ``data/arredondo2019_table6_6_insertions.csv``) [m]."""
     path = Path(path) if path else project_data_file("arredondo2019_table6_6_insertions.csv")
-    rows = _read_table(path)
-    try:
-        fem = {r["ligament"]: np.array([float(r[f"femur_{k}_mm"]) for k in "xyz"]) * MM for r in rows}
-        tib = {r["ligament"]: np.array([float(r[f"tibia_{k}_mm"]) for k in "xyz"]) * MM for r in rows}
-    except (KeyError, ValueError) as exc:
-        raise DataError(f"{path}: bad insertion table ({exc})") from None
+    header, rows = read_table(path, "insertion table")
+    names = [r[column_index(path, header, "ligament", "insertion table")].strip() for r in rows]
+    cols = {f"{b}_{k}_mm": numeric_column(path, header, rows, f"{b}_{k}_mm", "insertion table") * MM
+            for b in ("femur", "tibia") for k in "xyz"}
+    fem = {n: np.array([cols[f"femur_{k}_mm"][i] for k in "xyz"]) for i, n in enumerate(names)}
+    tib = {n: np.array([cols[f"tibia_{k}_mm"][i] for k in "xyz"]) for i, n in enumerate(names)}
     return Insertions(fem, tib)
 
 
@@ -118,11 +110,10 @@ class PrescribedCurves:
 def table_6_5(path=None) -> PrescribedCurves:
     """Table 6.5's prescribed polynomials (from ``data/arredondo2019_table6_5_prescribed.csv``)."""
     path = Path(path) if path else project_data_file("arredondo2019_table6_5_prescribed.csv")
-    rows = _read_table(path)
-    try:
-        coef = {r["ligament"]: np.array([float(r[f"c{k}"]) for k in range(6, -1, -1)]) for r in rows}
-    except (KeyError, ValueError) as exc:
-        raise DataError(f"{path}: bad polynomial table ({exc})") from None
+    header, rows = read_table(path, "polynomial table")
+    names = [r[column_index(path, header, "ligament", "polynomial table")].strip() for r in rows]
+    c = np.column_stack([numeric_column(path, header, rows, f"c{k}", "polynomial table") for k in range(6, -1, -1)])
+    coef = {n: c[i] for i, n in enumerate(names)}
     return PrescribedCurves(coef)
 
 

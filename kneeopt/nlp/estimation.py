@@ -63,13 +63,13 @@ Outputs of ``kneeopt solve FILE --out DIR``: ``result.json``, ``fitted.urdf``, `
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import DataError, InfeasiblePoseError, KneeoptError
+from ..io.tables import column_index, number, numeric_column, read_table
 from ..model import Mechanism, load_mechanism
 from ..motion import GS_COLUMNS, Motion
 from ..units import DEG, MM, from_display, to_display
@@ -85,28 +85,10 @@ def read_parameter_table(path, column: str) -> dict[str, float]:
 
     Lines starting with '#' are comments. Errors name the file, the row and the column.
     """
-    path = Path(path)
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read parameter table ({exc.strerror})") from None
-    rows = list(csv.reader(lines))
-    if not rows:
-        raise DataError(f"{path}: empty parameter table")
-    header = [h.strip() for h in rows[0]]
-    if "parameter" not in header or column not in header:
-        raise DataError(f"{path}: needs columns 'parameter' and '{column}'; columns: {', '.join(header)}")
-    ip, iv = header.index("parameter"), header.index(column)
-    out = {}
-    for k, r in enumerate(rows[1:], start=2):
-        try:
-            v = float(r[iv])
-        except (ValueError, IndexError):
-            raise DataError(f"{path}: row {k}, column {column}: not a number") from None
-        if not np.isfinite(v):
-            raise DataError(f"{path}: row {k}, column {column}: value is {r[iv].strip()}")
-        out[r[ip].strip()] = v
-    return out
+    header, rows = read_table(path, "parameter table")
+    ip = column_index(path, header, "parameter", "parameter table")
+    iv = column_index(path, header, column, "parameter table")
+    return {r[ip].strip(): number(path, r, k, column, iv) for k, r in enumerate(rows)}
 
 
 def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", moving_frame="femur") -> Motion:
@@ -114,14 +96,9 @@ def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", mov
     py_mm, pz_mm`` (``columns``: our name -> the table's column; missing translations are 0,
     missing angles are refused). NaN or text in a used cell is an error naming row and column."""
     path = Path(path)
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read reference table ({exc.strerror})") from None
-    rows = list(csv.reader(lines))
-    if len(rows) < 2:
+    header, rows = read_table(path, "reference table")
+    if not rows:
         raise DataError(f"{path}: no data rows")
-    header = [h.strip() for h in rows[0]]
     for ours, theirs in columns.items():
         if ours not in GS_COLUMNS:
             raise DataError(f"reference column '{ours}' is not known; valid: {', '.join(GS_COLUMNS)}")
@@ -130,18 +107,9 @@ def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", mov
     for need in ("alpha_deg", "beta_deg", "gamma_deg"):
         if need not in columns:
             raise DataError(f"reference table {path}: map the column for {need}")
-    n = len(rows) - 1
-    vals = {c: np.zeros(n) for c in GS_COLUMNS}
+    vals = {c: np.zeros(len(rows)) for c in GS_COLUMNS}
     for ours, theirs in columns.items():
-        j = header.index(theirs)
-        for i, r in enumerate(rows[1:]):
-            try:
-                v = float(r[j])
-            except (ValueError, IndexError):
-                raise DataError(f"{path}: row {i + 2}, column {theirs}: not a number") from None
-            if not np.isfinite(v):
-                raise DataError(f"{path}: row {i + 2}, column {theirs}: value is {r[j].strip()}")
-            vals[ours][i] = v
+        vals[ours] = numeric_column(path, header, rows, theirs, "reference table")
     ang = np.column_stack([vals[c] for c in GS_COLUMNS[:3]]) * DEG
     p = np.column_stack([vals[c] for c in GS_COLUMNS[3:]]) * MM
     return Motion.from_grood_suntay(ang, p, fixed_frame=fixed_frame, moving_frame=moving_frame,

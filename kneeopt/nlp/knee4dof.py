@@ -136,7 +136,7 @@ def solve_adjustment(mech, q_rrpp, prescribed, **kw):
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from ..errors import DataError, KneeoptError  # noqa: E402
+from ..errors import KneeoptError  # noqa: E402
 from ..units import DEG  # noqa: E402
 from .registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind  # noqa: E402
 
@@ -244,17 +244,12 @@ def _jam_flexion(poses: np.ndarray) -> np.ndarray:
 
 
 def _read_length_columns(path: Path) -> dict:
-    import csv
+    """The ``<LIG>_length_mm`` columns of a workspace table [m] (prescribed = 'workspace_columns')."""
+    from ..io.tables import numeric_column, read_table
 
-    lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    rows = list(csv.DictReader(lines))
-    out = {}
-    for lig in LIGAMENTS:
-        col = f"{lig}_length_mm"
-        if rows and col not in rows[0]:
-            raise DataError(f"{path}: missing column {col} (prescribed = 'workspace_columns')")
-        out[lig] = np.array([float(r[col]) for r in rows]) * MM
-    return out
+    header, rows = read_table(path, "workspace table")
+    return {lig: numeric_column(path, header, rows, f"{lig}_length_mm", "workspace table (prescribed = "
+                                "'workspace_columns')") * MM for lig in LIGAMENTS}
 
 
 def prepare_workspace(spec: Knee4DofSpec):
