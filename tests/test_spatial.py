@@ -106,3 +106,8 @@ def test_pose_helpers(rng):
     rpy = rng.uniform(-1, 1, 3)
     assert np.allclose(matrix_to_rpy(rpy_to_matrix(rpy)), rpy)
     assert np.isclose(rotation_angle(axis_angle_to_matrix([0, 0, 1], 0.4)), 0.4)
+
+
+def test_rotation_angle_of_a_stack_is_exact_near_zero():
+    R = np.array([axis_angle_to_matrix([1, 2, 3], a) for a in (1e-9, 0.3, 3.0)])
+    assert np.allclose(rotation_angle(R), [1e-9, 0.3, 3.0], rtol=1e-9, atol=0)

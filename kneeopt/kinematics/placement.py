@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import DataError
 from .fits import PlaneFit, fit_plane, project_onto_plane
 from .fits import fit_circle as fit_circle_2d
-from .spatial import inverse_pose, make_pose
+from .spatial import inverse_pose, make_pose, rotation_angle
 
 
 class PlacementWarning(UserWarning):
@@ -185,7 +185,7 @@ def place_model(T_A_pattern: np.ndarray, radius: float, *, reference: int = 0, n
         # rotation vector of the pattern from the reference to the pose that turned most
         R0 = T[reference, :3, :3]
         rel = np.einsum("ji,njk->nik", R0, T[:, :3, :3])  # R0^T R_i, in the reference pattern frame
-        ang = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        ang = rotation_angle(rel)
         k = int(np.argmax(ang))
         Rk = T[k, :3, :3] @ R0.T  # rotation in A from the reference to pose k
         w = np.array([Rk[2, 1] - Rk[1, 2], Rk[0, 2] - Rk[2, 0], Rk[1, 0] - Rk[0, 1]])

@@ -71,11 +71,16 @@ def matrix_to_rpy(R: np.ndarray) -> np.ndarray:
     return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
 
 
-def rotation_angle(R: np.ndarray) -> float:
-    """Angle [rad] of a rotation matrix, in [0, pi]."""
-    c = (np.trace(R) - 1.0) / 2.0
-    s = np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    return float(np.arctan2(s, c))
+def rotation_angle(R: np.ndarray):
+    """Angle [rad] in [0, pi] of a rotation matrix (3, 3), or of a stack (..., 3, 3).
+
+    atan2 of the axial part and the trace: exact near zero, where arccos of the trace is not.
+    """
+    R = np.asarray(R, dtype=float)
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    axial = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    angle = np.arctan2(np.linalg.norm(axial, axis=-1) / 2.0, c)
+    return float(angle) if angle.ndim == 0 else angle
 
 
 def axis_angle_to_matrix(axis, angle: float) -> np.ndarray:

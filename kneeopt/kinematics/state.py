@@ -1,10 +1,10 @@
-"""Evaluate a mechanism at a configuration: frame placements and frame Jacobians from Pinocchio.
+"""Evaluate a mechanism at configurations: frame placements and frame Jacobians from Pinocchio.
 
-Everything closure residuals, drivers and probes need comes from one
-:class:`Kinematics` object after :meth:`Kinematics.update`. World = the root
-link's frame. Jacobians map a tangent vector ``dq`` (nv,) to world-aligned
-velocities (``pin.LOCAL_WORLD_ALIGNED``): for a point frame, the first three
-rows give the point's linear velocity.
+:class:`Kinematics` answers questions about one configuration (for sweeps, views and
+scripts); :class:`BatchKinematics` evaluates many at once for the solver's residual terms.
+World = the root link's frame. Jacobians map a tangent vector ``dq`` (nv,) to world-aligned
+velocities (``pin.LOCAL_WORLD_ALIGNED``): for a point frame, the first three rows give the
+point's linear velocity.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class Kinematics:
-    """Frame placements and Jacobians of one mechanism, with caching per update.
+    """Frame placements and Jacobians of one mechanism at one configuration.
 
     Parameters
     ----------
@@ -33,63 +33,30 @@ class Kinematics:
         self.data = self.model.createData()
         self.nq, self.nv = self.model.nq, self.model.nv
         self.q = self.pm.neutral()
-        self._static = {name: self.pm.link_joint[self._link_of(name)] == 0 for name in self.pm.frame_ids}
-        self._zero = np.zeros((3, self.nv))
-        self._pos: dict[str, np.ndarray] = {}
-        self._jac: dict[str, np.ndarray] = {}
         self._have_jac = False
-        self._fid = dict(self.pm.frame_ids)
-        self.stamp = 0  # incremented by every update: terms cache on it
-
-    def _link_of(self, frame: str) -> str:
-        for p in self.mech.points:
-            if p.name == frame:
-                return p.link
-        return frame
 
     def frame_id(self, name: str) -> int:
-        fid = self._fid.get(name)
-        return fid if fid is not None else self.pm.frame_id(name)
+        return self.pm.frame_id(name)
 
     def update(self, q: np.ndarray, jacobians: bool = True) -> Kinematics:
         """Run forward kinematics (and the joint Jacobians when asked) at ``q`` (nq,)."""
         self.q = q
-        self.stamp += 1
         if jacobians:
             pin.computeJointJacobians(self.model, self.data, q)
             pin.updateFramePlacements(self.model, self.data)
         else:
             pin.framesForwardKinematics(self.model, self.data, q)
         self._have_jac = jacobians
-        self._pos.clear()
-        self._jac.clear()
         return self
 
     # ------------------------------------------------------------------ frames
     def position(self, name: str) -> np.ndarray:
         """World position (3,) [m] of a point or link frame."""
-        p = self._pos.get(name)
-        if p is None:
-            p = self.data.oMf[self._fid[name]].translation.copy()
-            self._pos[name] = p
-        return p
+        return self.data.oMf[self.frame_id(name)].translation.copy()
 
     def placement(self, name: str) -> np.ndarray:
         """World pose (4, 4) of a point or link frame."""
         return self.data.oMf[self.frame_id(name)].homogeneous
-
-    def point_jacobian(self, name: str) -> np.ndarray:
-        """(3, nv) linear velocity Jacobian of a frame's origin, world-aligned."""
-        J = self._jac.get(name)
-        if J is None:
-            if self._static[name]:
-                J = self._zero
-            else:
-                if not self._have_jac:
-                    raise RuntimeError("Kinematics.update(q, jacobians=True) must run before asking for Jacobians")
-                J = pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)[:3]
-            self._jac[name] = J
-        return J
 
     def frame_jacobian(self, name: str) -> np.ndarray:
         """(6, nv) world-aligned Jacobian (linear; angular) of a frame."""
@@ -97,13 +64,9 @@ class Kinematics:
             raise RuntimeError("Kinematics.update(q, jacobians=True) must run before asking for Jacobians")
         return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
 
-    def material_point_jacobian(self, link: str, x_world: np.ndarray) -> np.ndarray:
-        """(3, nv) velocity Jacobian of the point of ``link`` at world position ``x_world``."""
-        J = self.frame_jacobian(link)
-        r = x_world - self.data.oMf[self.frame_id(link)].translation
-        # v_x = v_o + w x r = v_o - [r]x w
-        Rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        return J[:3] - Rx @ J[3:]
+    def point_jacobian(self, name: str) -> np.ndarray:
+        """(3, nv) linear velocity Jacobian of a frame's origin, world-aligned."""
+        return self.frame_jacobian(name)[:3]
 
     # ------------------------------------------------------------------ the knee
     def relative_pose(self, fixed: str | None = None, moving: str | None = None) -> np.ndarray:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KneeoptError
-from ..kinematics.spatial import inverse_pose
+from ..kinematics.spatial import inverse_pose, rotation_angle
 from ..model.mechanism import Mechanism
 from ..motion import Motion
 
@@ -64,10 +64,7 @@ class Placements:
             return None
         D = np.einsum("nij,njk->nik", inverse_pose(self.target), self.reached)
         pos = float(np.linalg.norm(D[:, :3, 3], axis=1).max())
-        R = D[:, :3, :3]
-        c = (np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0
-        s = 0.5 * np.linalg.norm(np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], 1), axis=1)
-        return pos, float(np.arctan2(s, c).max())  # atan2 keeps small angles exact (arccos does not)
+        return pos, float(rotation_angle(D[:, :3, :3]).max())
 
 
 def placements_from_configurations(mech: Mechanism, Q, *, driver=None, driver_name=None,
