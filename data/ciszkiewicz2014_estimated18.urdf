@@ -8,7 +8,7 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <pivot parent_point="A3" child_point="A3f"/>
   </joint>
-  <kneeopt version="1" fixed="tibia" moving="femur">
+  <kneeopt version="1" fixed="tibia" moving="femur" femur="femur" tibia="tibia" side="right">
     <point name="A1" link="tibia" xyz="0.0167 -0.0023 -0.0007" param="a1"/>
     <point name="A2" link="tibia" xyz="-0.0225 -0.0168 -0.0061" param="a2"/>
     <point name="A3" link="tibia" xyz="-0.0025 0.0188 -0.0108" param="a3"/>

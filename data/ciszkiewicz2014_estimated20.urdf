@@ -8,7 +8,7 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <pivot parent_point="A3" child_point="A3f"/>
   </joint>
-  <kneeopt version="1" fixed="tibia" moving="femur">
+  <kneeopt version="1" fixed="tibia" moving="femur" femur="femur" tibia="tibia" side="right">
     <point name="A1" link="tibia" xyz="0.0161 -0.0058 -0.0001" param="a1"/>
     <point name="A2" link="tibia" xyz="-0.0231 -0.018 -0.0049" param="a2"/>
     <point name="A3" link="tibia" xyz="-0.003 0.02 -0.01" param="a3"/>

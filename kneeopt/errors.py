@@ -64,3 +64,11 @@ class SolverError(KneeoptError):
         super().__init__(message)
         self.problem = problem
         self.status = status
+
+
+class KneeoptWarning(UserWarning):
+    """Root of the warnings kneeopt issues on purpose; the CLI prints each once on stderr."""
+
+
+class AnatomyWarning(KneeoptWarning):
+    """A mechanism file does not name its bones: the message says the convention assumed."""

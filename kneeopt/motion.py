@@ -4,13 +4,22 @@ One type everywhere: a sweep of a mechanism, a reference motion for a fit, a
 camera measurement and an MRI trial are all a :class:`Motion`.
 
 CSV format (``Motion.to_csv`` / ``Motion.from_csv``): optional comment lines
-``# fixed_frame=tibia``, ``# moving_frame=femur``, ``# driver=delta``, then a header and
-one row per pose with the columns ``sample``, optionally ``time_s`` and ``driver_deg``
-(or ``driver_mm``), ``alpha_deg, beta_deg, gamma_deg, px_mm, py_mm, pz_mm`` (Grood-Suntay,
-seed 000 Eq. 2.16) and ``r11 ... r33`` (the rotation matrix, row by row, written so that
-round trips are exact). The reader takes the rotation from ``r11 ... r33`` when present,
-otherwise from the angles, and ignores columns it does not know (a ``kneeopt sweep``
-CSV is a motion file).
+``# fixed_frame=tibia``, ``# moving_frame=femur``, ``# driver=delta``, the anatomy
+``# femur=LINK``, ``# tibia=LINK``, ``# side=right|left``, ``# anatomy=declared|assumed`` and,
+for a bone whose frame is not ISB-like, ``# femur_axes=anterior=x proximal=-y lateral=z``
+(signed axes or comma-separated unit vectors of the link frame), then a header and one row per
+pose with the columns ``sample``, optionally ``time_s`` and ``driver_deg`` (or ``driver_mm``),
+``alpha_deg, beta_deg, gamma_deg, px_mm, py_mm, pz_mm`` (anatomical Grood-Suntay angles and
+the femur origin in the tibia frame, seed 000 Eq. 2.16-2.19, from :meth:`Motion.grood_suntay`)
+and ``r11 ... r33`` (the rotation of ``T_fixed_moving``, row by row, written so that round
+trips are exact). The reader takes the rotation from ``r11 ... r33`` when present, otherwise
+from the angles, and the translation from px..pz through the anatomy (with the femur fixed,
+px..pz are the femur origin in the tibia frame, not the pose's translation); it ignores
+columns it does not know (a ``kneeopt sweep`` CSV is a motion file).
+
+A motion without anatomy (no ``# femur=`` line) keeps the older meaning: its poses are the
+femur's pose in the tibia frame, both frames ISB-like (x anterior, y proximal, z lateral for a
+right knee), and its Grood-Suntay values are seed 000's formula applied to the poses as they are.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .anatomy import Anatomy
 from .errors import DataError
 from .kinematics.spatial import grood_suntay_array, grood_suntay_matrix
 from .units import DEG, MM
@@ -45,6 +55,11 @@ class Motion:
     fixed_frame, moving_frame : str
     time : (n,) array or None
         Time per pose [s].
+    anatomy : Anatomy or None
+        Which frame is the femur and which the tibia, the side and the bones' axes: then
+        ``fixed_frame`` and ``moving_frame`` are the two bones (either way round) and
+        :meth:`grood_suntay` gives anatomical values. None: the poses are taken as the femur in
+        the tibia frame, both ISB-like (the meaning motions had before anatomy existed).
     """
 
     poses: np.ndarray
@@ -55,8 +70,11 @@ class Motion:
     moving_frame: str = "moving"
     time: np.ndarray | None = None
     meta: dict = field(default_factory=dict, compare=False)
+    anatomy: Anatomy | None = None
 
     def __post_init__(self):
+        if self.anatomy is not None:
+            self.anatomy.femur_is_fixed(self.fixed_frame, self.moving_frame)  # DataError unless the two bones
         poses = np.asarray(self.poses, dtype=float)
         if poses.ndim != 3 or poses.shape[1:] != (4, 4):
             raise DataError(f"motion poses must have shape (n, 4, 4), got {poses.shape}")
@@ -94,7 +112,15 @@ class Motion:
         return self.poses[:, :3, 3]
 
     def grood_suntay(self) -> np.ndarray:
-        """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] (seed 000 Eq. 2.16-2.19)."""
+        """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] (seed 000 Eq. 2.16-2.19).
+
+        With an anatomy: of ``T_tibia_femur`` in the bones' anatomical frames, whichever bone is
+        fixed, signed so that they mean flexion, adduction, internal rotation and the femur origin's
+        anterior, proximal, lateral offset on either side (:mod:`kneeopt.anatomy`). Without: of the
+        poses as they are. The one source of every angle column kneeopt writes.
+        """
+        if self.anatomy is not None:
+            return self.anatomy.grood_suntay(self.poses, self.fixed_frame, self.moving_frame)
         return grood_suntay_array(self.poses)
 
     def inverse(self) -> Motion:
@@ -103,7 +129,7 @@ class Motion:
 
         return Motion(
             inverse_pose(self.poses), self.driver, self.driver_name, self.driver_unit,
-            self.moving_frame, self.fixed_frame, self.time, dict(self.meta),
+            self.moving_frame, self.fixed_frame, self.time, dict(self.meta), self.anatomy,
         )
 
     def subset(self, index) -> Motion:
@@ -112,14 +138,23 @@ class Motion:
             self.poses[idx],
             None if self.driver is None else self.driver[idx],
             self.driver_name, self.driver_unit, self.fixed_frame, self.moving_frame,
-            None if self.time is None else self.time[idx], dict(self.meta),
+            None if self.time is None else self.time[idx], dict(self.meta), self.anatomy,
         )
 
     @classmethod
     def from_grood_suntay(cls, angles_rad, p_m, **kwargs) -> Motion:
-        """Build from (n, 3) Grood-Suntay angles [rad] and (n, 3) translations [m]."""
+        """Build from (n, 3) Grood-Suntay angles [rad] and (n, 3) translations [m].
+
+        With ``anatomy=`` (and ``fixed_frame``, ``moving_frame`` the two bones) the values are
+        anatomical and :meth:`grood_suntay` gives them back; without, they are of the poses.
+        """
         angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
         p = np.atleast_2d(np.asarray(p_m, dtype=float))
+        anatomy = kwargs.get("anatomy")
+        if anatomy is not None:
+            poses = anatomy.poses_from_grood_suntay(np.column_stack([angles, p]),
+                                                    kwargs.get("fixed_frame", "fixed"), kwargs.get("moving_frame", "moving"))
+            return cls(poses, **kwargs)
         poses = np.tile(np.eye(4), (len(angles), 1, 1))
         for i, (a, b, g) in enumerate(angles):
             poses[i, :3, :3] = grood_suntay_matrix(a, b, g)
@@ -131,6 +166,9 @@ class Motion:
         """The CSV text of this motion (see the module docstring)."""
         buf = io.StringIO()
         buf.write(f"# fixed_frame={self.fixed_frame}\n# moving_frame={self.moving_frame}\n")
+        if self.anatomy is not None:
+            for k, v in self.anatomy.comment_items().items():
+                buf.write(f"# {k}={v}\n")
         if self.driver_name:
             buf.write(f"# driver={self.driver_name}\n")
         header = ["sample"]
@@ -211,8 +249,16 @@ class Motion:
                 raise DataError(f"{path}: row {lineno}, column {name}: value is {r[col[name]].strip()}")
             return v
 
+        try:
+            anatomy = Anatomy.from_comment_items(meta, str(path))
+            fixed, moving = meta.get("fixed_frame", "fixed"), meta.get("moving_frame", "moving")
+            if anatomy is not None:
+                anatomy.femur_is_fixed(fixed, moving)
+        except DataError as exc:
+            raise DataError(f"{path}: {exc}" if not str(exc).startswith(str(path)) else str(exc)) from None
         n = len(body)
         poses = np.tile(np.eye(4), (n, 1, 1))
+        gs_rows = np.zeros((n, 6))
         driver = None
         dname = next((c for c in ("driver_deg", "driver_mm") if c in col), None)
         if dname:
@@ -225,18 +271,24 @@ class Motion:
                 R = np.array([number(r, c, lineno) for c in R_COLUMNS]).reshape(3, 3)
             else:
                 a, b, g = (number(r, c, lineno) * DEG for c in ("alpha_deg", "beta_deg", "gamma_deg"))
+                gs_rows[i, :3] = a, b, g
                 R = grood_suntay_matrix(a, b, g)
             poses[i, :3, :3] = R
             poses[i, :3, 3] = p
+            gs_rows[i, 3:] = p
             if dname:
                 driver[i] = number(r, dname, lineno) * (DEG if dname == "driver_deg" else MM)
             if time is not None:
                 time[i] = number(r, "time_s", lineno)
+        if anatomy is not None:  # px..pz (and, without r11..r33, the angles) are anatomical
+            if have_r:
+                poses[:, :3, 3] = anatomy.pose_translations(gs_rows[:, 3:], poses[:, :3, :3], fixed, moving)
+            else:
+                poses = anatomy.poses_from_grood_suntay(gs_rows, fixed, moving)
         try:
             return cls(
                 poses, driver, meta.get("driver"), None if dname is None else ("rad" if dname == "driver_deg" else "m"),
-                meta.get("fixed_frame", "fixed"), meta.get("moving_frame", "moving"), time,
-                {"source": str(path)},
+                fixed, moving, time, {"source": str(path)}, anatomy,
             )
         except DataError as exc:
             raise DataError(f"{path}: {exc}") from None

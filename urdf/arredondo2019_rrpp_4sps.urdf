@@ -100,7 +100,9 @@
     <axis xyz="1 0 0"/>
     <limit lower="-0.04500505447136687" upper="0.05000561607929652" effort="0" velocity="0"/>
   </joint>
-  <kneeopt version="1" fixed="femur" moving="tibia">
+  <kneeopt version="1" fixed="femur" moving="tibia" femur="femur" tibia="tibia" side="left">
+    <bone link="femur" anterior="x" proximal="-y" lateral="z"/>
+    <bone link="tibia" anterior="x" proximal="-y" lateral="z"/>
     <point name="C_M" link="femur" xyz="0 0.025 -0.03" param="c_m"/>
     <point name="C_L" link="femur" xyz="0 0.025 0.03" param="c_l"/>
     <point name="O_t" link="tibia" xyz="0 0 0" param="o_t"/>

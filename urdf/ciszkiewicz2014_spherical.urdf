@@ -15,7 +15,7 @@
     <child link="femur"/>
     <pivot parent_point="A3" child_point="A3f"/>
   </joint>
-  <kneeopt version="1" fixed="tibia" moving="femur">
+  <kneeopt version="1" fixed="tibia" moving="femur" femur="femur" tibia="tibia" side="right">
     <point name="A1" link="tibia" xyz="0.0178 -0.0038 -0.0007" param="a1"/>
     <point name="A2" link="tibia" xyz="-0.0239 -0.0153 -0.0079" param="a2"/>
     <point name="A3" link="tibia" xyz="-0.0036 0.0170 -0.0093" param="a3"/>

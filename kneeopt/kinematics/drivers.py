@@ -1,7 +1,8 @@
 """Drivers: the one scalar that moves a one-degree-of-freedom mechanism along its path.
 
-Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the Grood-Suntay
-flexion angle alpha of ``R_fixed_moving`` (seed 000 Eq. 2.18), and the angle at a
+Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the anatomical Grood-Suntay
+flexion angle alpha of the femur relative to the tibia (seed 000 Eq. 2.18, in the bones'
+anatomical frames whichever is fixed: :mod:`kneeopt.anatomy`), and the angle at a
 named point between two named points (seed 000 Eq. 2.3: delta, at A1 between
 A1->A2 and A1->B1). Each knows its value (N,) [rad or m] and Jacobian (N, nv)
 over a batch, and its admissible range.
@@ -76,26 +77,31 @@ class JointDriver(Driver):
 
 
 class FlexionDriver(Driver):
-    """Grood-Suntay flexion alpha = atan2(r21, r22) of ``R_fixed_moving`` (seed 000 Eq. 2.18)."""
+    """Anatomical Grood-Suntay flexion alpha = atan2(r21, r22) (seed 000 Eq. 2.18) of
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`), whichever bone is fixed;
+    the same on both sides."""
 
     def __init__(self, mech: Mechanism, name: str = "flexion"):
+        an = mech.anatomy
         self.name = name
-        self.fixed, self.moving = mech.fixed_link, mech.moving_link
-        self.oriented = (self.fixed, self.moving)
+        self.tibia, self.femur = an.tibia, an.femur
+        self.A_tibia, self.A_femur = an.A_tibia, an.A_femur
+        self.oriented = (self.tibia, self.femur)
         self.range = (-np.pi, np.pi)
 
     def _R(self, bk):
-        Rf = bk.rotation(self.fixed)
-        return Rf, np.einsum("nji,njk->nik", Rf, bk.rotation(self.moving))
+        Mt = bk.rotation(self.tibia) @ self.A_tibia  # world rotation of the tibia's anatomical frame
+        Mf = bk.rotation(self.femur) @ self.A_femur
+        return Mt, np.einsum("nji,njk->nik", Mt, Mf)
 
     def value(self, bk):
         _, R = self._R(bk)
         return np.arctan2(R[:, 1, 0], R[:, 1, 1])
 
     def jacobian(self, bk):
-        Rf, R = self._R(bk)
-        # relative angular velocity in the fixed frame, (N, 3, nv)
-        W = np.einsum("nji,njv->niv", Rf, bk.angular_jacobian(self.moving) - bk.angular_jacobian(self.fixed))
+        Mt, R = self._R(bk)
+        # femur's angular velocity relative to the tibia, in the tibia's anatomical frame, (N, 3, nv)
+        W = np.einsum("nji,njv->niv", Mt, bk.angular_jacobian(self.femur) - bk.angular_jacobian(self.tibia))
         # dR = [w]x R: dR[1,0] = w_z R00 - w_x R20, dR[1,1] = w_z R01 - w_x R21
         d10 = R[:, 0, 0, None] * W[:, 2] - R[:, 2, 0, None] * W[:, 0]
         d11 = R[:, 0, 1, None] * W[:, 2] - R[:, 2, 1, None] * W[:, 0]

@@ -35,7 +35,7 @@ class SweepResult:
     feasible : (n,) bool array
         Which of them had a real solution on the tracked branch.
     motion : Motion
-        ``T_fixed_moving`` at the feasible values, with the driver values.
+        ``T_fixed_moving`` at the feasible values, with the driver values and the mechanism's anatomy.
     q : (k, nq) array
     residual : (k,) array
         Largest closure residual [m] per pose.
@@ -67,7 +67,9 @@ class SweepResult:
         return self.requested[~self.feasible]
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The ``sweep.csv`` columns in order, in mm and degrees."""
+        """The ``sweep.csv`` columns in order, in mm and degrees: the anatomical Grood-Suntay angles and
+        the femur origin in the tibia frame (``Motion.grood_suntay``, whichever bone is fixed), then the
+        moving body's named points in the fixed body's frame and the probes."""
         gs = self.motion.grood_suntay()
         unit = display_unit(self.driver_unit)
         cols = {f"driver_{unit}": np.array([to_display(v, self.driver_unit) for v in self.motion.driver])}
@@ -125,7 +127,7 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
         for n in probes:
             probes[n][i] = kin.probe_length(n)
     motion = Motion(poses, np.array([s.driver_value for s in sols]), driver, solver.driver.unit,
-                    mech.fixed_link, mech.moving_link)
+                    mech.fixed_link, mech.moving_link, anatomy=mech.anatomy)
     return SweepResult(mech, driver, solver.driver.unit, values, ok, motion, Q,
                        np.array([s.residual for s in sols]), np.array([s.iterations for s in sols]),
                        points, probes, [list(iv) for iv in path.intervals], path)

@@ -6,6 +6,13 @@ motion. Four SPS chains (spherical at the femoral insertion ``A_i``, prismatic, 
 at the tibial insertion ``B_i``) model the ACL, PCL, MCL and LCL; their lengths are the
 probes ``ACL, PCL, MCL, LCL``. The femur is fixed, the tibia moves.
 
+The thesis's frames (section 6.1.1, Table 6.1) are not ISB's: y points along gravity in the
+standing leg (distally: the tibia origin is 2r along +y of the femur frame at full extension),
+z laterally (the lateral sphere ``C_L`` and the LCL's insertions at +z), and x, normal to the
+coronal plane, anteriorly (``theta1 > 0``, about z, is flexion). That right-handed set is a left
+knee's, so the files declare ``side="left"`` and each bone's axes
+(``anterior="x" proximal="-y" lateral="z"``); their anatomical flexion is ``theta1`` exactly.
+
 Each SPS chain is written as a spherical joint at ``A_i`` (a ``<pivot>``), a prismatic
 joint ``<lig>_length`` along the chain, and a coincidence closure of the chain's end with
 ``B_i``: the second spherical pair cuts the loop. Its reference orientation points the
@@ -210,7 +217,12 @@ def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = Fa
         out.append('    <origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="1 0 0"/>')
         out.append(f'    <limit lower="{_f(-0.9 * L0)}" upper="{_f(L0)}" effort="0" velocity="0"/>')
         out.append("  </joint>")
-    out.append('  <kneeopt version="1" fixed="femur" moving="tibia">')
+    # the thesis's frames (section 6.1.1): y along gravity in a standing leg (distal), z lateral (C_L at +z,
+    # the LCL's insertions at +z), x normal to the coronal plane, anterior since theta1 > 0 is flexion:
+    # a right-handed set for a left knee
+    out.append('  <kneeopt version="1" fixed="femur" moving="tibia" femur="femur" tibia="tibia" side="left">')
+    out.append('    <bone link="femur" anterior="x" proximal="-y" lateral="z"/>')
+    out.append('    <bone link="tibia" anterior="x" proximal="-y" lateral="z"/>')
     out.append(f'    <point name="C_M" link="femur" xyz="0 {_f(r)} {_f(-h)}" param="c_m"/>')
     out.append(f'    <point name="C_L" link="femur" xyz="0 {_f(r)} {_f(h)}" param="c_l"/>')
     out.append('    <point name="O_t" link="tibia" xyz="0 0 0" param="o_t"/>')

@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..anatomy import Anatomy, assumed_anatomy
 from ..errors import ModelError, UnknownNameError
 from ..units import display_unit, from_display, to_display
 
@@ -149,6 +150,10 @@ class Mechanism:
         The knee's fixed and moving bodies: motions are ``T_fixed_moving``.
     source : str or None
         File the mechanism was read from, for messages.
+    anatomy : Anatomy
+        Which of the two is the femur and which the tibia, the side and the bones' anatomical
+        axes (:mod:`kneeopt.anatomy`); independent of which body is fixed. Default (None given):
+        the convention of :func:`kneeopt.anatomy.assumed_anatomy`, marked as not declared.
     """
 
     name: str
@@ -163,6 +168,14 @@ class Mechanism:
     moving_link: str
     source: str | None = None
     meta: dict = field(default_factory=dict, compare=False)
+    anatomy: Anatomy | None = None
+
+    def __post_init__(self):
+        if self.anatomy is None:
+            object.__setattr__(self, "anatomy", assumed_anatomy(self.fixed_link, self.moving_link))
+        if {self.anatomy.femur, self.anatomy.tibia} != {self.fixed_link, self.moving_link}:
+            raise ModelError(f"the femur '{self.anatomy.femur}' and the tibia '{self.anatomy.tibia}' must be the fixed "
+                             f"and the moving link ('{self.fixed_link}', '{self.moving_link}')", source=self.source)
 
     # ------------------------------------------------------------------ lookup
     @cached_property
@@ -267,7 +280,8 @@ class Mechanism:
     def same_as(self, other: Mechanism, tol: float = 1e-12) -> list[str]:
         """Differences from another mechanism, as readable strings (empty when equal)."""
         diffs = []
-        for attr in ("name", "links", "joints", "points", "closures", "probes", "drivers", "fixed_link", "moving_link"):
+        for attr in ("name", "links", "joints", "points", "closures", "probes", "drivers", "fixed_link", "moving_link",
+                     "anatomy"):
             a, b = getattr(self, attr), getattr(other, attr)
             if attr == "links":
                 a, b = [x.name for x in a], [x.name for x in b]

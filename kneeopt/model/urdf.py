@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import io
 import math
+import warnings
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from ..errors import ModelError
+from ..anatomy import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
+from ..errors import AnatomyWarning, ModelError
 from .mechanism import (
     CLOSURE_KINDS,
     JOINT_TYPES,
@@ -231,7 +233,7 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
     fixed_link = roots[0]
     moving_link = None
     if kel is not None:
-        known = {"point", "closure", "probe", "driver"}
+        known = {"point", "closure", "probe", "driver", "bone"}
         for child in kel:
             if not isinstance(child.tag, str):
                 continue
@@ -326,11 +328,62 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
         moving_link = others[0]
     if fixed_link == moving_link:
         rd.fail("fixed and moving links must differ", kel)
+    anatomy = _read_anatomy(rd, kel, root, fixed_link, moving_link)
 
     _check_with_yourdfpy(text, source)
     mech = Mechanism(name, tuple(links), tuple(ordered), tuple(points), tuple(closures), tuple(probes), tuple(drivers),
-                     params, fixed_link, moving_link, source)
+                     params, fixed_link, moving_link, source, anatomy=anatomy)
+    if not anatomy.declared:
+        why = "the links so named" if {fixed_link, moving_link} == {"femur", "tibia"} else "femur = moving, tibia = fixed"
+        warnings.warn(
+            f"{source}: <kneeopt> does not name its bones; assuming femur='{anatomy.femur}', tibia='{anatomy.tibia}' "
+            f"({why}), a right knee, link frames x anterior, y proximal, z lateral. Declare them with "
+            f"<kneeopt femur=\"LINK\" tibia=\"LINK\" side=\"right|left\"> (and <bone link=\"LINK\" anterior=\"x\" "
+            f"proximal=\"y\" lateral=\"z\"/> for a link frame that is not so)", AnatomyWarning, stacklevel=3)
     return mech
+
+
+def _read_anatomy(rd: _Reader, kel, root, fixed_link: str, moving_link: str) -> Anatomy:
+    """The bones of ``<kneeopt femur= tibia= side=>`` and its ``<bone>`` axes, validated; or the assumed ones."""
+    bones_el = [] if kel is None else [el for el in kel if isinstance(el.tag, str) and el.tag == "bone"]
+    femur = None if kel is None else kel.get("femur")
+    tibia = None if kel is None else kel.get("tibia")
+    side = None if kel is None else kel.get("side")
+    if femur is None and tibia is None:
+        if side is not None or bones_el:
+            rd.fail("side= and <bone> need the bones named: <kneeopt femur=\"LINK\" tibia=\"LINK\">",
+                    bones_el[0] if bones_el else kel)
+        return assumed_anatomy(fixed_link, moving_link)
+    for role, ln in (("femur", femur), ("tibia", tibia)):
+        if ln is None or not ln.strip():
+            rd.fail(f"missing attribute '{role}': name both bones (femur= and tibia=) or neither", kel)
+    femur, tibia = femur.strip(), tibia.strip()
+    if femur == tibia:
+        rd.fail(f"femur and tibia are the same link '{femur}'", kel)
+    for role, ln in (("femur", femur), ("tibia", tibia)):
+        if ln not in (fixed_link, moving_link):
+            rd.fail(f"{role}='{ln}' must be the fixed or the moving link ('{fixed_link}', '{moving_link}')", kel)
+    side = "right" if side is None else side.strip()
+    if side not in SIDES:
+        rd.fail(f"side='{side}' is not valid; valid: {', '.join(SIDES)}", kel)
+    axes = {}
+    for el in bones_el:
+        link = rd.attr(el, "link", kel)
+        if link not in (femur, tibia):
+            rd.fail(f"<bone link='{link}'> is neither the femur '{femur}' nor the tibia '{tibia}'", el, kel)
+        bone = "femur" if link == femur else "tibia"
+        if bone in axes:
+            rd.fail(f"a second <bone> for link '{link}'", el, kel)
+        unknown = sorted(set(el.keys()) - {"link", *ROLES})
+        if unknown:
+            rd.fail(f"unknown attribute(s) {', '.join(unknown)} of <bone link='{link}'>; valid: link, "
+                    f"{', '.join(ROLES)}", el, kel)
+        try:
+            dirs = [parse_axis(rd.attr(el, r, kel)) for r in ROLES]
+            axes[bone] = bone_axes(*dirs, side=side)
+        except ValueError as exc:
+            rd.fail(f"<bone link='{link}'>: {exc}", el, kel)
+    return Anatomy(femur, tibia, side, axes.get("femur", np.eye(3)), axes.get("tibia", np.eye(3)), True)
 
 
 def _element_xml(el) -> str:
@@ -394,7 +447,14 @@ def mechanism_to_urdf(mech: Mechanism) -> str:
         if j.pivot:
             out.write(f'    <pivot parent_point="{j.pivot[0]}" child_point="{j.pivot[1]}"/>\n')
         out.write("  </joint>\n")
-    out.write(f'  <kneeopt version="{FORMAT_VERSION}" fixed="{mech.fixed_link}" moving="{mech.moving_link}">\n')
+    an = mech.anatomy
+    bones = f' femur="{an.femur}" tibia="{an.tibia}" side="{an.side}"' if an.declared else ""
+    out.write(f'  <kneeopt version="{FORMAT_VERSION}" fixed="{mech.fixed_link}" moving="{mech.moving_link}"{bones}>\n')
+    for bone in ("femur", "tibia") if an.declared else ():
+        if not an.is_identity(bone):
+            d = an.directions(bone)
+            out.write(f'    <bone link="{getattr(an, bone)}" '
+                      + " ".join(f'{r}="{axis_text(d[r])}"' for r in ROLES) + "/>\n")
     for p in mech.points:
         xyz = mech.point_xyz(p.name)
         prefix = p.params[0][:-2]

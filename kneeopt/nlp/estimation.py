@@ -91,10 +91,12 @@ def read_parameter_table(path, column: str) -> dict[str, float]:
     return {r[ip].strip(): number(path, r, k, column, iv) for k, r in enumerate(rows)}
 
 
-def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", moving_frame="femur") -> Motion:
+def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", moving_frame="femur",
+                         anatomy=None) -> Motion:
     """A motion from any CSV table whose columns map to ``alpha_deg, beta_deg, gamma_deg, px_mm,
     py_mm, pz_mm`` (``columns``: our name -> the table's column; missing translations are 0,
-    missing angles are refused). NaN or text in a used cell is an error naming row and column."""
+    missing angles are refused). NaN or text in a used cell is an error naming row and column.
+    With ``anatomy`` (the mechanism's) the values are anatomical and the motion carries it."""
     path = Path(path)
     header, rows = read_table(path, "reference table")
     if not rows:
@@ -113,7 +115,7 @@ def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", mov
     ang = np.column_stack([vals[c] for c in GS_COLUMNS[:3]]) * DEG
     p = np.column_stack([vals[c] for c in GS_COLUMNS[3:]]) * MM
     return Motion.from_grood_suntay(ang, p, fixed_frame=fixed_frame, moving_frame=moving_frame,
-                                    meta={"source": str(path), "columns": dict(columns)})
+                                    meta={"source": str(path), "columns": dict(columns)}, anatomy=anatomy)
 
 
 # --------------------------------------------------------------------------- the problem
@@ -144,7 +146,8 @@ class EstimationSpec:
     notes: dict = field(default_factory=dict)
 
     def driver_values(self) -> np.ndarray:
-        """Driver value per reference pose [SI]: alpha for 'flexion'/'alpha', else the motion's driver."""
+        """Driver value per reference pose [SI]: the reference's anatomical alpha for 'flexion'/'alpha'
+        (compared with the mechanism's anatomical alpha), else the motion's driver."""
         if self.driver in ("flexion", "alpha"):
             return self.reference.grood_suntay()[:, 0]
         if self.reference.driver is None:
@@ -204,7 +207,8 @@ def fitted_motion(spec: EstimationSpec, sol: NLPSolution) -> Motion:
 
     kin = Kinematics(sol.mechanism)
     poses = np.array([kin.update(q, jacobians=False).relative_pose() for q in sol.configurations])
-    return Motion(poses, spec.driver_values(), spec.driver, "rad", spec.mechanism.fixed_link, spec.mechanism.moving_link)
+    mech = spec.mechanism
+    return Motion(poses, spec.driver_values(), spec.driver, "rad", mech.fixed_link, mech.moving_link, anatomy=mech.anatomy)
 
 
 def solve_estimation(spec: EstimationSpec, progress=None) -> EstimationResult:
@@ -367,7 +371,7 @@ def _reference(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
             cols = {}
             for k in ct.keys():
                 cols[k] = ct.get(k, str)
-            ref = read_reference_table(path, cols, mech.fixed_link, mech.moving_link)
+            ref = read_reference_table(path, cols, mech.fixed_link, mech.moving_link, mech.anatomy)
             notes["reference_columns"] = cols
     except DataError as exc:
         raise ProblemFileError(f"{t.source}: key '{t.key('motion' if has_motion else 'table')}': {exc}") from None

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..anatomy import SIDE_SIGNS
 from ..errors import UnknownNameError
 from ..kinematics.drivers import FLEXION_NAMES
 from ..model.mechanism import Closure, Mechanism
@@ -35,12 +36,20 @@ def relative_pose(frames: dict[str, Placement], fixed: str, moving: str) -> Plac
     return frames[fixed].inverse() * frames[moving]
 
 
+def anatomical_pose(frames: dict[str, Placement], anatomy) -> Placement:
+    """``A_tibia^-1 T_tibia_femur A_femur``: the femur's anatomical frame in the tibia's
+    (:mod:`kneeopt.anatomy`), from world placements, whichever bone is fixed."""
+    T = relative_pose(frames, anatomy.tibia, anatomy.femur)
+    At, Af = ca.DM(anatomy.A_tibia), ca.DM(anatomy.A_femur)
+    return Placement(At.T @ T.R @ Af, At.T @ T.p)
+
+
 def driver_expression(mech: Mechanism, name: str, frames: dict[str, Placement], q, pin_joints) -> tuple[object, str]:
     """Value of the driver called ``name`` and its unit ('rad' or 'm').
 
     Same names as :func:`kneeopt.kinematics.drivers.make_driver`: a ``<driver>`` of the
-    file (angle at a vertex), a one-coordinate joint, or 'flexion'/'alpha' (Grood-Suntay
-    alpha of ``R_fixed_moving``).
+    file (angle at a vertex), a one-coordinate joint, or 'flexion'/'alpha' (the anatomical
+    Grood-Suntay alpha, :func:`anatomical_pose`).
     """
     for d in mech.drivers:
         if d.name == name:
@@ -53,7 +62,7 @@ def driver_expression(mech: Mechanism, name: str, frames: dict[str, Placement], 
         unit = "m" if mech.joint(name).type == "prismatic" else "rad"
         return q[js.idx_q], unit
     if name in FLEXION_NAMES:
-        R = relative_pose(frames, mech.fixed_link, mech.moving_link).R
+        R = anatomical_pose(frames, mech.anatomy).R
         return ca.atan2(R[1, 0], R[1, 1]), "rad"
     valid = [d.name for d in mech.drivers] + [n for n, s in pin_joints.items() if s.nq == 1 and s.nv == 1]
     raise UnknownNameError("driver", name, valid + list(FLEXION_NAMES))
@@ -66,18 +75,25 @@ def probe_length(mech: Mechanism, name: str, frames: dict[str, Placement]):
     return ca.sqrt(ca.dot(d, d))
 
 
-def grood_suntay_expressions(T: Placement) -> dict[str, object]:
+def grood_suntay_expressions(T: Placement, side: str = "right") -> dict[str, object]:
     """alpha, beta, gamma [rad] (seed 000 Eq. 2.17-2.19, cos beta > 0) and px, py, pz [m] of a pose.
 
     ``beta = atan2(r23, sqrt(r21^2 + r22^2))`` (equal to Eq. 2.17 for a rotation matrix, and
-    smooth), ``alpha = atan2(r21, r22)``, ``gamma = atan2(-r13, r33)``.
+    smooth), ``alpha = atan2(r21, r22)``, ``gamma = atan2(-r13, r33)``; on a left knee beta,
+    gamma and pz are negated (:data:`kneeopt.anatomy.SIDE_SIGNS`).
     """
     R, p = T.R, T.p
+    s = SIDE_SIGNS[side]
     return {
         "alpha": ca.atan2(R[1, 0], R[1, 1]),
-        "beta": ca.atan2(R[1, 2], ca.sqrt(R[1, 0] ** 2 + R[1, 1] ** 2)),
-        "gamma": ca.atan2(-R[0, 2], R[2, 2]),
+        "beta": s[1] * ca.atan2(R[1, 2], ca.sqrt(R[1, 0] ** 2 + R[1, 1] ** 2)),
+        "gamma": s[2] * ca.atan2(-R[0, 2], R[2, 2]),
         "px": p[0],
         "py": p[1],
-        "pz": p[2],
+        "pz": s[5] * p[2],
     }
+
+
+def anatomical_grood_suntay(frames: dict[str, Placement], anatomy) -> dict[str, object]:
+    """The anatomical Grood-Suntay values of a mechanism's bones (as :meth:`kneeopt.Motion.grood_suntay`)."""
+    return grood_suntay_expressions(anatomical_pose(frames, anatomy), anatomy.side)

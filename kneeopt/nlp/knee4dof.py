@@ -64,7 +64,8 @@ def closest_pose_problem(mech, goals: np.ndarray, q_start: np.ndarray, w_rot: fl
     w_rot, w_pos : float
         Per degree and per millimetre.
     """
-    target = Motion(np.asarray(goals, dtype=float), fixed_frame=mech.fixed_link, moving_frame=mech.moving_link)
+    target = Motion(np.asarray(goals, dtype=float), fixed_frame=mech.fixed_link, moving_frame=mech.moving_link,
+                    anatomy=mech.anatomy)
     Q0 = _q_full(mech, np.asarray(q_start, dtype=float))
     samples = [Sample(q, label=f"pose {k}") for k, q in enumerate(Q0)]
     return Problem(mech, samples, [], [PoseTerm(target, w_rot, w_pos, name="pose")], closures=False,
@@ -424,7 +425,7 @@ def run_knee4dof(spec: Knee4DofSpec, progress=None) -> dict:
         result["convexity"] = convexity
     arrays = {"goals": goals, "q_sequential": seq.q, "q_nlp": q_nlp, "T_sequential": seq.poses, "T_nlp": T_nlp,
               "errors": errs, "costs": costs, "flexion": flex, "prescribed": prescribed, "before": before,
-              "after": after, "gauss_newton": {lig: all_lengths(T_nlp, Insertions(
+              "after": after, "anatomy": mech.anatomy, "gauss_newton": {lig: all_lengths(T_nlp, Insertions(
                   {k: gn[k].femur_point for k in LIGAMENTS}, {k: gn[k].tibia_point for k in LIGAMENTS}))[lig]
                   for lig in LIGAMENTS}}
     return {"result": result, "arrays": arrays}
@@ -465,8 +466,9 @@ def write_knee4dof(out: dict, out_dir) -> list:
             row += [f"{a[k][lig][i] / MM:.12g}" for k in ("before", "prescribed", "after", "gauss_newton")]
         w.writerow(row)
     files.append(atomic_write_text(out_dir / "ligament_lengths.csv", buf.getvalue()))
+    an = a.get("anatomy")
     reached = Motion(a["T_nlp"], driver=a["flexion"], driver_name="flexion", driver_unit="rad",
-                     fixed_frame="femur", moving_frame="tibia")
+                     fixed_frame=an.femur if an else "femur", moving_frame=an.tibia if an else "tibia", anatomy=an)
     files.append(reached.to_csv(out_dir / "reached_motion.csv"))
     return files
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..units import DEG, MM, to_display
 from .estimation import EstimationSpec, initial_configurations
-from .expressions import closure_expression, driver_expression, grood_suntay_expressions, relative_pose
+from .expressions import anatomical_grood_suntay, closure_expression, driver_expression
 from .terms import GS_UNITS
 from .twin import CasadiTwin
 
@@ -90,7 +90,7 @@ def _motion(mech, spec: EstimationSpec):
     Q, ok = initial_configurations(mech, spec.driver, values)
     kin = Kinematics(mech)
     poses = np.array([kin.update(q, jacobians=False).relative_pose() for q in Q])
-    return Motion(poses, values, spec.driver, "rad", mech.fixed_link, mech.moving_link), ok, Q
+    return Motion(poses, values, spec.driver, "rad", mech.fixed_link, mech.moving_link, anatomy=mech.anatomy), ok, Q
 
 
 def sensitivity_matrix(spec: EstimationSpec, Q: np.ndarray, ranges: dict):
@@ -114,7 +114,7 @@ def sensitivity_matrix(spec: EstimationSpec, Q: np.ndarray, ranges: dict):
         v, unit = driver_expression(mech, spec.driver, frames, twin.chart(Q[i], dx), mech.pinocchio.joints)
         c.append((v - values[i]) / (MM if unit == "m" else 1.0))
         c = ca.vertcat(*c)
-        gs = grood_suntay_expressions(relative_pose(frames, mech.fixed_link, mech.moving_link))
+        gs = anatomical_grood_suntay(frames, mech.anatomy)
         y = ca.vertcat(*[np.sqrt(w / n_s) / ranges[k] * gs[k] / _SCALE[GS_UNITS[k]] for k, w in weights.items()])
         f = ca.Function("s", [dx, th_free], [ca.jacobian(c, dx), ca.jacobian(c, th_free), ca.jacobian(y, dx),
                                               ca.jacobian(y, th_free)])

@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import DataError, UnknownNameError
 from ..motion import Motion
 from ..units import DEG, MM
-from .expressions import grood_suntay_expressions
+from .expressions import anatomical_grood_suntay
 from .twin import vee
 
 GS_QUANTITIES = ("alpha", "beta", "gamma", "px", "py", "pz")
@@ -89,7 +89,9 @@ class GroodSuntayTerm(ResidualTerm):
     Parameters
     ----------
     reference : Motion
-        ``T_fixed_moving`` of the reference, one pose per sample of the problem, in order.
+        ``T_fixed_moving`` of the reference, one pose per sample of the problem, in order; its
+        :meth:`~kneeopt.Motion.grood_suntay` values are compared with the mechanism's anatomical
+        ones (femur relative to tibia in the bones' anatomical frames, whichever is fixed).
     weights : dict[str, float]
         w_x per quantity (names in ``GS_QUANTITIES``); missing quantities have weight 0.
     normalise : {'range', 'none'}
@@ -150,7 +152,7 @@ class GroodSuntayTerm(ResidualTerm):
         residual, errors, units = [], {}, {}
         model = {k: [] for k in GS_QUANTITIES}
         for i in idx:
-            gs = grood_suntay_expressions(ctx.pose(i))
+            gs = anatomical_grood_suntay(ctx.frames(i), ctx.mech.anatomy)
             for k in GS_QUANTITIES:
                 model[k].append(gs[k] / _SCALE[GS_UNITS[k]])
         for k in GS_QUANTITIES:

@@ -14,7 +14,7 @@
     <child link="tibia"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
-  <kneeopt version="1" fixed="femur" moving="tibia">
+  <kneeopt version="1" fixed="femur" moving="tibia" femur="femur" tibia="tibia" side="right">
     <point name="C_med" link="femur" xyz="-0.0050 0.0006 -0.0223"/>
     <point name="C_lat" link="femur" xyz="0.0050 -0.0006 0.0223"/>
     <point name="ACL_f" link="femur" xyz="-0.0278 0.0127 0.0050"/>

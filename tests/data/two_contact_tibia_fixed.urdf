@@ -14,7 +14,7 @@
     <child link="femur"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
-  <kneeopt version="1" fixed="tibia" moving="femur">
+  <kneeopt version="1" fixed="tibia" moving="femur" femur="femur" tibia="tibia" side="right">
     <point name="C_med" link="femur" xyz="-0.0050 0.0006 -0.0223"/>
     <point name="C_lat" link="femur" xyz="0.0050 -0.0006 0.0223"/>
     <point name="ACL_f" link="femur" xyz="-0.0278 0.0127 0.0050"/>
