@@ -410,3 +410,26 @@ def test_sweep_json_names_the_bones(tmp_path):
     assert doc["bone_axes"]["femur"]["proximal"] == [0.0, -1.0, 0.0]
     back = Motion.from_csv(tmp_path / "sweep.csv")
     assert np.allclose(np.degrees(back.grood_suntay()[:, 0]), [0.0, 20.0], atol=1e-9)
+
+
+def test_estimation_compares_anatomical_angles_of_a_femur_fixed_mechanism():
+    """A femur-fixed mechanism fitted to its tibia-fixed twin's motion: the anatomical values agree,
+    so the fit returns the twin's parameter and a zero objective."""
+    from kneeopt.nlp import FreeParameter, GroodSuntayTerm, Problem, Sample, build_nlp, solve_nlp
+    from kneeopt.nlp.estimation import initial_configurations
+
+    tib = load_mechanism(SPHERICAL_URDF)
+    reference = sweep(tib, "flexion", np.radians(np.arange(0.0, 81.0, 10.0)), find_intervals=False).motion
+    fem = parse_mechanism(_spherical_femur_fixed_text(), "spherical_femur_fixed")
+    start = fem.with_parameters(d22=fem.value("d22") + 0.002)
+    alpha = reference.grood_suntay()[:, 0]
+    Q, ok = initial_configurations(start, "flexion", alpha)
+    assert ok.all()
+    problem = Problem(start, samples=[Sample(Q[i], float(alpha[i])) for i in range(len(alpha))],
+                      free_parameters=[FreeParameter("d22", fem.value("d22") - 0.005, fem.value("d22") + 0.005)],
+                      terms=[GroodSuntayTerm(reference, {"beta": 1, "gamma": 1, "px": 1, "py": 1, "pz": 1})],
+                      driver="flexion")
+    sol = solve_nlp(build_nlp(problem))
+    assert sol.success, sol.status
+    assert sol.objective < 1e-16
+    assert abs(sol.parameters["d22"] - fem.value("d22")) < 1e-9

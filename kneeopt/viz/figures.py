@@ -36,14 +36,17 @@ def plot_grood_suntay(curves: dict, path=None, title: str | None = None):
     ----------
     curves : dict[str, Motion]
         Label -> motion (``T_fixed_moving``); each is plotted against its own flexion alpha.
-        The first is drawn solid, the others dashed/dotted.
+        The first is drawn solid, the others dashed/dotted. The values are the motions'
+        :meth:`~kneeopt.Motion.grood_suntay`: anatomical (the femur relative to the tibia, and
+        the femur origin in the tibia frame) for a motion with an anatomy, whichever bone is fixed.
     path : str or Path, optional
         Where to write the figure.
     """
     plt = _plt()
     fig, axes = plt.subplots(2, 3, figsize=(11, 6))
     labels = [(r"$\beta$ adduction [deg]", 1, DEG), (r"$\gamma$ internal rotation [deg]", 2, DEG),
-              (None, None, None), ("$p_x$ [mm]", 3, MM), ("$p_y$ [mm]", 4, MM), ("$p_z$ [mm]", 5, MM)]
+              (None, None, None), ("$p_x$ anterior [mm]", 3, MM), ("$p_y$ proximal [mm]", 4, MM),
+              ("$p_z$ lateral [mm]", 5, MM)]
     styles = ["-", "--", ":", "-."]
     for k, (label, motion) in enumerate(curves.items()):
         gs = motion.grood_suntay()

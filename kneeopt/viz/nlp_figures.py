@@ -11,7 +11,7 @@ import numpy as np
 from ..units import DEG, MM
 
 _PANELS = ((r"$\beta$ adduction(+) [deg]", 1, DEG), (r"$\gamma$ internal rotation(+) [deg]", 2, DEG),
-           ("$p_x$ [mm]", 3, MM), ("$p_y$ [mm]", 4, MM), ("$p_z$ [mm]", 5, MM))
+           ("$p_x$ anterior(+) [mm]", 3, MM), ("$p_y$ proximal(+) [mm]", 4, MM), ("$p_z$ lateral(+) [mm]", 5, MM))
 
 
 def fit_figure(fitted, reference, title: str | None = None, offset_mm=None, others: dict | None = None,

@@ -607,6 +607,9 @@ class Viewer:
     def caption(self) -> str:
         pl = self.placements
         lines = [f"{self.mech.name}" + (f" ({Path(self.mech.source).name})" if self.mech.source else "")]
+        an = self.mech.anatomy
+        lines.append(f"{an.side} knee: femur '{an.femur}', tibia '{an.tibia}' ({'declared' if an.declared else 'assumed'}); "
+                     f"fixed: {self.mech.fixed_link}")
         if self._n > 1 and pl.driver is not None and pl.driver_name:
             from ..units import display_unit, to_display
 
