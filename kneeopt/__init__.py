@@ -1,7 +1,9 @@
 """kneeopt: closed-loop kinematic models of the human knee, their fits, measurement and views."""
 
+from .anatomy import Anatomy
 from .api import load, solve
 from .errors import (
+    AnatomyWarning,
     DataError,
     DriverRangeError,
     InfeasiblePoseError,
@@ -15,6 +17,8 @@ from .motion import Motion
 __version__ = "0.1.0"
 
 __all__ = [
+    "Anatomy",
+    "AnatomyWarning",
     "DataError",
     "DriverRangeError",
     "InfeasiblePoseError",

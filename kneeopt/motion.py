@@ -184,7 +184,7 @@ class Motion:
         header += R_COLUMNS
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(header)
-        gs = self.grood_suntay()
+        gs = self.grood_suntay() + 0.0  # + 0.0: no '-0' in the file
         for i in range(len(self)):
             row = [str(i)]
             if self.time is not None:
