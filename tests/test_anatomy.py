@@ -433,3 +433,61 @@ def test_estimation_compares_anatomical_angles_of_a_femur_fixed_mechanism():
     assert sol.success, sol.status
     assert sol.objective < 1e-16
     assert abs(sol.parameters["d22"] - fem.value("d22")) < 1e-9
+
+
+def _rotated_frames_text(text: str, Qf: np.ndarray, Qt: np.ndarray) -> str:
+    """The femur-fixed two-contact knee with its femur and tibia link frames turned to the axes
+    ``Qf``, ``Qt`` (columns: the new axes in the old, ISB-like, frame), its bones declared with
+    ``<bone>`` so that the anatomy is unchanged."""
+    from kneeopt.kinematics.spatial import matrix_to_rpy
+
+    link_of = dict(re.findall(r'<point name="(\w+)" link="(\w+)"', text))
+
+    def point(m):
+        Q = Qf if m.group(2) == "femur" else Qt
+        v = Q.T @ np.array([float(x) for x in m.group(3).split()])
+        return f'<point name="{m.group(1)}" link="{m.group(2)}" xyz="{" ".join(repr(float(x)) for x in v)}"'
+
+    out, n = re.subn(r'<point name="(\w+)" link="(\w+)" xyz="([^"]+)"', point, text)
+    assert n == len(link_of) == 10
+
+    def normal(m):
+        v = Qt.T @ np.array([float(x) for x in m.group(1).split()])  # plane points are on the tibia
+        return f'normal="{" ".join(repr(float(x)) for x in v)}"'
+
+    out, n = re.subn(r'normal="([^"]+)"', normal, out)
+    assert n == 2
+    rpy = matrix_to_rpy(Qf.T @ Qt)  # the tibia's new frame in the femur's new frame at full extension
+    old = '<origin xyz="0 0 0" rpy="0 0 0"/>'
+    assert out.count(old) == 1
+    out = out.replace(old, f'<origin xyz="0 0 0" rpy="{" ".join(repr(float(x)) for x in rpy)}"/>')
+
+    def axes(Q):
+        return " ".join(f'{r}="{" ".join(repr(float(x)) for x in Q.T @ e)}"' for r, e in zip(
+            ("anterior", "proximal", "lateral"), np.eye(3)))
+
+    bones = f'\n    <bone link="femur" {axes(Qf)}/>\n    <bone link="tibia" {axes(Qt)}/>'
+    return out.replace('side="right">', 'side="right">' + bones)
+
+
+def test_femur_fixed_knee_with_turned_frames_declares_its_axes():
+    """A femur-fixed two-contact knee of its own: both link frames turned away from ISB, the bones'
+    axes declared; its anatomical columns equal the tibia-fixed ISB file's."""
+    from kneeopt.kinematics.spatial import axis_angle_to_matrix
+
+    Qf = axis_angle_to_matrix([1.0, 2.0, -0.5], np.radians(35.0))
+    Qt = axis_angle_to_matrix([-0.3, 0.4, 1.0], np.radians(-50.0))
+    turned = parse_mechanism(_rotated_frames_text(FEMUR_FIXED.read_text(), Qf, Qt), "turned")
+    assert not turned.anatomy.is_identity("femur") and not turned.anatomy.is_identity("tibia")
+    tib = load_mechanism(TIBIA_FIXED)
+    values = np.radians(np.arange(-15.0, 162.76, 2.5))
+    rt, rr = sweep(tib, "flexion", values), sweep(turned, "flexion", values)
+    assert rt.feasible.all() and rr.feasible.all()
+    assert np.allclose(np.degrees(rt.intervals), np.degrees(rr.intervals), atol=1e-6)
+    _assert_same_anatomy_columns(rt.motion, rr.motion)
+    # the same file without its <bone> elements gives other columns
+    plain = parse_mechanism(re.sub(r"\n    <bone [^>]+/>", "", _rotated_frames_text(
+        FEMUR_FIXED.read_text(), Qf, Qt)), "turned_undeclared_axes")
+    r0 = sweep(plain, "flexion", np.radians([0.0, 30.0, 60.0]), find_intervals=False)
+    ref = sweep(tib, "flexion", np.radians([0.0, 30.0, 60.0]), find_intervals=False)
+    assert np.abs(_gs_display(r0.motion) - _gs_display(ref.motion)).max() > 1.0
