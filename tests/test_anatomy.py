@@ -491,3 +491,21 @@ def test_femur_fixed_knee_with_turned_frames_declares_its_axes():
     r0 = sweep(plain, "flexion", np.radians([0.0, 30.0, 60.0]), find_intervals=False)
     ref = sweep(tib, "flexion", np.radians([0.0, 30.0, 60.0]), find_intervals=False)
     assert np.abs(_gs_display(r0.motion) - _gs_display(ref.motion)).max() > 1.0
+
+
+def test_turned_frames_round_trip_through_the_sweep_csv(tmp_path):
+    from kneeopt.io.sweep import write_sweep
+    from kneeopt.kinematics.spatial import axis_angle_to_matrix
+
+    Qf = axis_angle_to_matrix([1.0, 2.0, -0.5], np.radians(35.0))
+    Qt = axis_angle_to_matrix([-0.3, 0.4, 1.0], np.radians(-50.0))
+    turned = parse_mechanism(_rotated_frames_text(FEMUR_FIXED.read_text(), Qf, Qt), "turned")
+    r = sweep(turned, "flexion", np.radians([0.0, 45.0, 90.0]), find_intervals=False)
+    write_sweep(r, tmp_path)
+    text = (tmp_path / "sweep.csv").read_text()
+    assert "# femur_axes=anterior=" in text and "# tibia_axes=anterior=" in text
+    back = Motion.from_csv(tmp_path / "sweep.csv")
+    assert np.abs(back.anatomy.A_femur - turned.anatomy.A_femur).max() < 1e-15
+    assert np.abs(back.anatomy.A_tibia - turned.anatomy.A_tibia).max() < 1e-15
+    assert np.abs(back.poses - r.motion.poses).max() < 1e-12
+    assert np.abs(_gs_display(back) - _gs_display(r.motion)).max() < 1e-9
