@@ -328,7 +328,7 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
         moving_link = others[0]
     if fixed_link == moving_link:
         rd.fail("fixed and moving links must differ", kel)
-    anatomy = _read_anatomy(rd, kel, root, fixed_link, moving_link)
+    anatomy = _read_anatomy(rd, kel, fixed_link, moving_link)
 
     _check_with_yourdfpy(text, source)
     mech = Mechanism(name, tuple(links), tuple(ordered), tuple(points), tuple(closures), tuple(probes), tuple(drivers),
@@ -343,7 +343,7 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
     return mech
 
 
-def _read_anatomy(rd: _Reader, kel, root, fixed_link: str, moving_link: str) -> Anatomy:
+def _read_anatomy(rd: _Reader, kel, fixed_link: str, moving_link: str) -> Anatomy:
     """The bones of ``<kneeopt femur= tibia= side=>`` and its ``<bone>`` axes, validated; or the assumed ones."""
     bones_el = [] if kel is None else [el for el in kel if isinstance(el.tag, str) and el.tag == "bone"]
     femur = None if kel is None else kel.get("femur")
