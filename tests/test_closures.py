@@ -19,7 +19,7 @@ MIXED = """<robot name="mixed">
     <origin xyz="0.002 -0.05 0.001" rpy="0.1 -0.2 0.05"/></joint>
   <joint name="slide" type="prismatic"><parent link="tibia"/><child link="pad"/>
     <origin xyz="0 0.01 0" rpy="0 0.3 0"/><axis xyz="1 1 0"/></joint>
-  <kneeopt fixed="femur" moving="tibia">
+  <kneeopt fixed="femur" moving="tibia" femur="femur" tibia="tibia">
     <point name="C1" link="femur" xyz="0.01 -0.02 0.03"/>
     <point name="P1" link="tibia" xyz="0.004 0.002 -0.001"/>
     <point name="F" link="femur" xyz="0.01 0 0.005"/>

@@ -24,7 +24,7 @@ CHAIN = """<?xml version="1.0"?>
   <joint name="j4" type="spherical"><parent link="l3"/><child link="l4"/><pivot parent_point="P3" child_point="P4"/></joint>
   <joint name="j5" type="continuous"><parent link="l4"/><child link="l5"/><origin xyz="0.03 0 0" rpy="0 0.4 0"/><axis xyz="1 1 0"/></joint>
   <joint name="j6" type="floating"><parent link="l5"/><child link="l6"/><origin xyz="0.01 0.02 0.0" rpy="0.2 0.2 0.2"/></joint>
-  <kneeopt fixed="base" moving="l6">
+  <kneeopt fixed="base" moving="l6" femur="l6" tibia="base">
     <point name="P3" link="l3" xyz="0.01 -0.02 0.03"/>
     <point name="P4" link="l4" xyz="-0.01 0.005 0.002"/>
     <point name="P6" link="l6" xyz="0.02 0.03 -0.01"/>
