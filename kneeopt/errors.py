@@ -51,10 +51,12 @@ class DriverRangeError(KneeoptError, ValueError):
 class InfeasiblePoseError(KneeoptError):
     """No real solution of the closure equations at the requested value."""
 
-    def __init__(self, message: str, *, driver_value=None, residual: float | None = None):
+    def __init__(self, message: str, *, driver_value=None, residual: float | None = None,
+                 fold: float | None = None):
         super().__init__(message)
         self.driver_value = driver_value
         self.residual = residual
+        self.fold = fold  # driver value [SI] of the fold a continuation reached before the value, if any
 
 
 class SolverError(KneeoptError):

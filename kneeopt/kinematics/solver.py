@@ -45,31 +45,69 @@ class PoseSolution:
     residual : float
         Largest absolute closure residual [m].
     iterations : int
-        Newton iterations spent on this pose.
+        Newton iterations spent on this pose (for a pose reached by continuation: the
+        corrector iterations of the continuation steps too).
+    method : {'newton', 'continuation'}
+        How the pose was found: Newton's method from the guess, or continuation along the
+        branch (from the guess's assembled pose, or from the previous pose of a track).
     """
 
     q: np.ndarray
     driver_value: float | None
     residual: float
     iterations: int
+    method: str = "newton"
+
+
+@dataclass(frozen=True)
+class Fold:
+    """An end of the followed branch where it turns back: no pose of the branch has the driver beyond it.
+
+    Attributes
+    ----------
+    value : float
+        Driver value at the fold [SI] (the driver's extreme along the branch).
+    direction : int
+        +1: the branch's largest driver value; -1: its smallest.
+    past : (k,) array
+        The requested driver values [SI] beyond the fold, in the order asked; they have no
+        solution on the followed branch (another branch may hold them).
+    """
+
+    value: float
+    direction: int
+    past: np.ndarray
 
 
 @dataclass
 class PathResult:
-    """Solutions along a list of driver values.
+    """Solutions along a list of driver values, all on one branch.
 
     ``solutions[i]`` is None where ``values[i]`` has no real solution on the tracked branch.
-    ``intervals`` lists the feasible intervals [lo, hi] (SI) of the driver that hold the solved
-    values, each end found to ``resolution`` unless it is the end of the driver's range.
+    ``intervals`` lists the feasible interval [lo, hi] (SI) of the followed branch (at most one),
+    each end found to ``resolution`` unless it is the end of the driver's range. ``folds`` lists
+    the folds the sweep reached, with the requested values past each (in the order they were met).
+    ``start`` says how the branch's first pose was found (``'newton'`` or ``'continuation'``, see
+    :meth:`ClosedLoopSolver.solve`), or is None when no pose was found.
     """
 
     values: np.ndarray
     solutions: list
     intervals: list = field(default_factory=list)
+    folds: list = field(default_factory=list)
+    start: str | None = None
 
     @property
     def feasible(self) -> np.ndarray:
         return np.array([s is not None for s in self.solutions], dtype=bool)
+
+    @property
+    def past_fold(self) -> np.ndarray:
+        """(n,) bool: the requested value lies past a fold of the followed branch."""
+        out = np.zeros(len(self.values), dtype=bool)
+        for f in self.folds:
+            out |= np.isin(self.values, f.past)
+        return out
 
     @property
     def iterations(self) -> int:
@@ -136,6 +174,7 @@ class ClosedLoopSolver:
             if js is not None:
                 self.knee_dofs[js.idx_v:js.idx_v + js.nv] = True
         self._side_chains_first = True
+        self._corrector_iterations = 0  # arclength corrector iterations, counted for the poses they find
         self.driver_tol = driver_tol
         # residuals divided by their tolerances: converged when every entry is at most 1
         self._inv_tol = np.full(self.rows, 1.0 / tol)
@@ -260,7 +299,7 @@ class ClosedLoopSolver:
             best[idx] = np.minimum(best[idx], ei)
         return Q, iters, done & ~failed, r
 
-    def _solutions(self, Q, iters, r, idx=None, targets=None):
+    def _solutions(self, Q, iters, r, idx=None, targets=None, method: str = "newton"):
         """PoseSolution objects for rows of ``Q`` (``r``: their residuals, ``targets``: driver targets)."""
         idx = range(len(Q)) if idx is None else idx
         idx = list(idx)
@@ -273,19 +312,27 @@ class ClosedLoopSolver:
         else:
             dv = self.driver_values(Q[idx])
         res = np.abs(r[idx, : self.m]).max(axis=1) if self.m else np.zeros(len(idx))
-        return [PoseSolution(Q[i].copy(), None if d is None else float(d), float(e), int(iters[i]))
+        return [PoseSolution(Q[i].copy(), None if d is None else float(d), float(e), int(iters[i]), method)
                 for i, d, e in zip(idx, dv, res)]
 
     # ------------------------------------------------------------------ single poses
     def solve(self, target: float | None = None, q_guess: np.ndarray | None = None) -> PoseSolution:
         """Assemble the mechanism at driver value ``target`` [SI] from ``q_guess`` (default: reference).
 
+        Newton's method from the guess comes first. Where it fails, the pose is sought by
+        continuation along the branch of the guess: the guess is assembled at its own driver
+        value, and that branch is followed to ``target`` (pseudo-arclength continuation where
+        the closures leave a curve, driver steps otherwise). ``PoseSolution.method`` says which
+        of the two found the pose.
+
         Raises
         ------
         DriverRangeError
             ``target`` outside the driver's range.
         InfeasiblePoseError
-            Newton did not converge: no real solution near the guess.
+            Neither found a pose. The message says what happened: the continuation reached a
+            fold at X before ``target`` (no real solution on that branch; ``error.fold`` holds
+            X [SI]), the guess itself does not assemble, or the continuation stalled.
         """
         if self.driver is not None:
             if target is None:
@@ -293,10 +340,17 @@ class ClosedLoopSolver:
             self.driver.check(target)
         q0 = self.q_reference if q_guess is None else np.asarray(q_guess, dtype=float)
         Q, it, ok, r = self._assemble(q0, None if self.driver is None else target)
-        if not ok[0]:
+        if ok[0]:
+            return self._solutions(Q, it, r)[0]
+        if self.driver is None:
             raise InfeasiblePoseError(self._fail_message(target, r[0]), driver_value=target,
                                       residual=float(np.abs(r[0]).max()))
-        return self._solutions(Q, it, r)[0]
+        sol, halt = self._continue_from(q0, target)
+        if sol is not None:
+            return sol
+        where = "the reference pose" if q_guess is None else "the guess"
+        raise InfeasiblePoseError(self._halt_message(target, r[0], halt, where), driver_value=target,
+                                  residual=float(np.abs(r[0]).max()), fold=halt.value if halt.kind == "fold" else None)
 
     def _assemble(self, q0: np.ndarray, target, max_jump: float = np.inf):
         """Newton from one guess; far from a solution, where the side chains alone may not get
@@ -311,11 +365,69 @@ class ClosedLoopSolver:
                 self._side_chains_first = True
         return Q, it, ok, r
 
+    def _show(self, v) -> str:
+        return f"{to_display(v, self.driver.unit):.6g} {display_unit(self.driver.unit)}"
+
     def _fail_message(self, target, r):
         msg = "no real solution of the closures"
         if self.driver is not None and target is not None:
-            msg += f" at {self.driver.name} = {to_display(target, self.driver.unit):.6g} {display_unit(self.driver.unit)}"
+            msg += f" at {self.driver.name} = {self._show(target)}"
         return msg + f" (largest residual {np.abs(r).max() / MM:.3g} mm after Newton)"
+
+    def _halt_message(self, target, r, halt, where):
+        """Why neither Newton from ``where`` nor continuation along its branch reached ``target``."""
+        name = self.driver.name
+        newton = f"Newton from {where} failed (largest residual {np.abs(r).max() / MM:.3g} mm)"
+        if halt.kind == "fold":
+            return (f"no real solution at {name} = {self._show(target)}: {newton}, and continuation from {where} "
+                    f"({name} = {self._show(halt.start_value)}) reached a fold at {self._show(halt.value)} "
+                    f"before {self._show(target)}")
+        if halt.kind == "unassembled":
+            return (f"no solution found at {name} = {self._show(target)}: {newton}, and {where} does not assemble "
+                    f"at its own {name} = {self._show(halt.start_value)} (largest residual "
+                    f"{halt.residual / MM:.3g} mm), so there is no branch to continue along")
+        return (f"no solution found at {name} = {self._show(target)}: {newton}, and continuation from {where} "
+                f"({name} = {self._show(halt.start_value)}) stalled at {self._show(halt.value)} "
+                f"before {self._show(target)}")
+
+    def _continue_from(self, q0: np.ndarray, target: float, resolution: float = 0.01 * DEG):
+        """Assemble ``q0`` at its own driver value, then follow that branch to ``target``.
+
+        Returns (PoseSolution, None), or (None, _Halt) saying where and why the continuation stopped.
+        """
+        lo, hi = self.driver.range
+        v0 = min(max(float(self.driver_values(q0[None, :])[0]), lo), hi)
+        Q, it, ok, r = self._assemble(q0, v0)
+        if not ok[0]:
+            return None, _Halt("unassembled", None, v0, None, float(np.abs(r[0, : self.m]).max()))
+        return self._continue_to(Q[0], v0, target, resolution, int(it[0]))
+
+    def _continue_to(self, q: np.ndarray, v: float, target: float, resolution: float = 0.01 * DEG,
+                     iterations: int = 0):
+        """Follow the branch through the solution ``q`` (driver value ``v``) to ``target``.
+
+        Returns (PoseSolution, None), or (None, _Halt): a fold (``value`` the fold's driver value)
+        or a stall before ``target``.
+        """
+        if target == v:
+            Q, it, ok, r = self.newton(q[None, :], target, max_jump=1e-6)
+        else:
+            direction = 1.0 if target > v else -1.0
+            before = self._corrector_iterations
+            if self._curve_nullity(q) == 1:
+                kind, value, q_t = self._walk_arclength(q, v, direction, target)
+            else:
+                kind, value, q_t = self._walk_steps(q, v, direction, target, resolution)
+            iterations += self._corrector_iterations - before
+            if kind != "target":
+                return None, _Halt("fold" if kind == "fold" else "stalled", value, v, q)
+            # the continuation put q_t on the closures and at the target to the bisection's precision:
+            # Newton only polishes the driver equation, and must not move
+            Q, it, ok, r = self.newton(q_t[None, :], target, max_jump=1e-6)
+        if not ok[0]:
+            return None, _Halt("stalled", target, v, q)
+        sol = self._solutions(Q, it + iterations, r, method="continuation")[0]
+        return sol, None
 
     # ------------------------------------------------------------------ continuation
     def tangent(self, q: np.ndarray, v: float) -> np.ndarray:
@@ -377,11 +489,14 @@ class ClosedLoopSolver:
               resolution: float = 0.01 * DEG, anchor_step: float | None = None, progress=None) -> PathResult:
         """Solve along driver ``values`` (SI, in the order given) on one branch.
 
-        The first feasible value is assembled from ``q_start`` (default: the reference
-        configuration); later values continue the branch. Values with no real solution on
-        the branch get ``None``. With ``find_intervals``, the feasible interval(s) of the
-        driver around the solved values are located to ``resolution`` (default 0.01 deg).
-        ``progress``, if given, is called with the number of values done.
+        The first value is assembled from ``q_start`` (default: the reference configuration) as
+        :meth:`solve` does (Newton, then continuation along the branch of ``q_start``); later
+        values continue that branch. The branch is the piece of the solution curve between two
+        folds (where the driver turns back) through the start pose: a value beyond a fold gets
+        ``None`` and is listed in ``PathResult.folds`` as past it; nothing is sought on another
+        branch. With ``find_intervals``, the feasible interval of the driver on the branch is
+        located to ``resolution`` (default 0.01 deg). ``progress``, if given, is called with the
+        number of values done.
         """
         if self.driver is None:
             raise ValueError("tracking needs a driver")
@@ -391,36 +506,17 @@ class ClosedLoopSolver:
         n = len(values)
         if anchor_step is None:
             anchor_step = 3.0 * DEG if self.driver.unit == "rad" else 3.0 * MM
-        min_step = resolution / 4
         # anchors: the first, the last, and every value at least anchor_step from the previous anchor
         anchors = [0]
         for i in range(1, n):
             if abs(values[i] - values[anchors[-1]]) >= anchor_step or i == n - 1:
                 anchors.append(i)
-        sols: list = [None] * n
-        seg = np.full(n, -1)
-        state = {"history": [], "segment": -1}
         guess = self.q_reference.copy() if q_start is None else np.asarray(q_start, dtype=float)
-
-        def sequential(i):
-            v = values[i]
-            out = self._advance(state["history"], v, min_step) if state["history"] else None
-            if out is None:
-                # start (or restart) a branch: assemble from the last solution or from the guess
-                q0 = state["history"][-1][1] if state["history"] else guess
-                Q, it, ok, r = self._assemble(q0, v)
-                if not ok[0]:
-                    return
-                state["history"] = [(v, Q[0])]
-                state["segment"] += 1
-                out = (Q[0], int(it[0]), r[0])
-            q, it, r = out
-            sols[i] = self._solutions(q[None, :], np.array([it]), r[None, :])[0]
-            seg[i] = state["segment"]
-
+        walk = _BranchWalk(self, values, guess, resolution)
+        sols = walk.sols
         pending = []  # gaps between solved anchors, filled once the next anchor is known too
         for k, a in enumerate(anchors):
-            sequential(a)
+            walk.step(a)
             if k == 0:
                 if progress:
                     progress(1)
@@ -428,39 +524,33 @@ class ClosedLoopSolver:
             prev = anchors[k - 1]
             inner = list(range(prev + 1, a))
             if inner:
-                if sols[prev] is not None and sols[a] is not None and seg[prev] == seg[a]:
+                if sols[prev] is not None and sols[a] is not None:
                     pending.append(k)
                 else:
                     # the branch ends (or starts) in this gap: walk it pose by pose, then redo the anchor
-                    if sols[prev] is not None:
-                        state["history"] = [(values[prev], sols[prev].q)]
-                        state["segment"] = seg[prev]
+                    walk.rewind(prev, a)
                     for i in inner:
-                        sequential(i)
-                    sols[a] = None
-                    seg[a] = -1
-                    sequential(a)
+                        walk.step(i)
+                    walk.step(a)
             for g in [g for g in pending if g < k]:
-                self._fill(values, sols, seg, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
+                self._fill(values, sols, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
                 pending.remove(g)
             if progress:
                 progress(a - anchors[k - 1])
         for g in pending:
-            self._fill(values, sols, seg, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
-        result = PathResult(values, sols)
-        if find_intervals:
-            for s in sorted(set(seg[seg >= 0])):
-                idx = np.flatnonzero(seg == s)
-                lo_i = idx[np.argmin(values[idx])]
-                hi_i = idx[np.argmax(values[idx])]
-                lo = self.interval_end(sols[lo_i], -1.0, resolution)
-                hi = self.interval_end(sols[hi_i], +1.0, resolution)
-                if not any(abs(lo - a) <= resolution and abs(hi - b) <= resolution for a, b in result.intervals):
-                    result.intervals.append([lo, hi])
-            result.intervals.sort()
+            self._fill(values, sols, anchors, g, list(range(anchors[g - 1] + 1, anchors[g])))
+        result = PathResult(values, sols, start=walk.start)
+        if find_intervals and any(s is not None for s in sols):
+            idx = [i for i, s in enumerate(sols) if s is not None]
+            lo_i = min(idx, key=lambda i: values[i])
+            hi_i = max(idx, key=lambda i: values[i])
+            lo = walk.ends[-1] if -1 in walk.ends else self.interval_end(sols[lo_i], -1.0, resolution)
+            hi = walk.ends[1] if 1 in walk.ends else self.interval_end(sols[hi_i], +1.0, resolution)
+            result.intervals.append([lo, hi])
+        result.folds = walk.folds()
         return result
 
-    def _fill(self, values, sols, seg, anchors, k, inner):
+    def _fill(self, values, sols, anchors, k, inner):
         """Solve the values between two anchors of one branch together.
 
         Each is predicted by Hermite interpolation between the anchors (their positions and
@@ -483,7 +573,7 @@ class ClosedLoopSolver:
         for j in (k - 2, k + 1):
             if 0 <= j < len(anchors):
                 n = anchors[j]
-                if sols[n] is not None and seg[n] == seg[a]:
+                if sols[n] is not None:
                     rows.append(((values[n] - va) / h, 0, pin.difference(self.model, qa, sols[n].q)))
         deg = len(rows)
         M = np.zeros((deg, deg))
@@ -498,17 +588,16 @@ class ClosedLoopSolver:
         Q, it, ok, r = self.newton(Q0, values[inner], max_jump=tight)
         ok = ok & _smooth_chain(self.model, qa, Q, qb, ok)
         good = [m for m in range(len(inner)) if ok[m]]
-        for m, s in zip(good, self._solutions(Q, it, r, good, values[inner])):
+        for m, s in zip(good, self._solutions(Q, it, r, good, values[inner], method="continuation")):
             sols[inner[m]] = s
-            seg[inner[m]] = seg[a]
         hist = [(values[a], sols[a].q)]
         for m, i in enumerate(inner):
             if not ok[m]:  # fall back to stepping along the branch from the last solved pose
                 out = self._advance(hist, values[i], 0.0025 * DEG)
                 if out is None:
                     continue
-                sols[i] = self._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :])[0]
-                seg[i] = seg[a]
+                sols[i] = self._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
+                                          method="continuation")[0]
             else:
                 hist.append((values[i], sols[i].q))
                 del hist[:-3]
@@ -525,13 +614,39 @@ class ClosedLoopSolver:
         lo_range, hi_range = self.driver.range
         limit = hi_range if direction > 0 else lo_range
         q, v = sol.q, float(sol.driver_value)
+        if self._curve_nullity(q) != 1:
+            # the closures leave more (or less) than a curve: march along the driver instead
+            return self._interval_end_by_steps(sol, direction, limit, resolution)
+        return self._walk_arclength(q, v, direction)[1]
+
+    def _curve_nullity(self, q) -> int:
+        """Dimension of the closures' solution set at ``q`` (1: a curve)."""
         _, J = self.evaluate(q[None, :], 0.0)
         Jc = J[0, : self.m][:, self.active]
         sv = np.linalg.svd(Jc, compute_uv=False) if Jc.size else np.zeros(0)
-        nullity = Jc.shape[1] - int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
-        if nullity != 1:
-            # the closures leave more (or less) than a curve: march along the driver instead
-            return self._interval_end_by_steps(sol, direction, limit, resolution)
+        return Jc.shape[1] - int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
+
+    def _orientation(self, q) -> int:
+        """Sign of the determinant of the closures' and driver's Jacobian at ``q`` (0: not square).
+
+        Along one branch between two folds of a 1-DoF mechanism the sign stays the same; a simple
+        fold changes it, so a pose with the other sign lies on the far side of a fold.
+        """
+        if self.rows != int(self.active.sum()):
+            return 0
+        _, J = self.evaluate(q[None, :], 0.0)
+        return int(np.sign(np.linalg.det(J[0][:, self.active])))
+
+    def _walk_arclength(self, q, v, direction, target=None):
+        """Follow the closures' solution curve from the solution ``q`` (driver value ``v``) by
+        pseudo-arclength continuation, the driver moving in ``direction`` at first.
+
+        Returns (kind, value, q): ``'target'`` (``q`` on the curve where the driver is ``target``),
+        ``'fold'`` (``value``: the driver's extreme, where the curve turns back), ``'limit'`` (the
+        end of the driver's range) or ``'stalled'`` (``value``: the last driver value reached).
+        """
+        lo_range, hi_range = self.driver.range
+        limit = hi_range if direction > 0 else lo_range
         t, rate = self._curve_tangent(q, direction)
         ds = 0.02  # [tangent norm] initial arclength step
         for _ in range(2000):
@@ -542,29 +657,69 @@ class ClosedLoopSolver:
                     break
                 continue
             v_new = float(self.driver_values(q_new[None, :])[0])
+            if target is not None and (v_new - target) * direction >= 0:
+                return "target", float(target), self._bisect_target(q, t, 0.0, ds, target, direction)
             if (v_new - limit) * direction >= 0:
-                return float(limit)
+                return "limit", float(limit), None
             t_new, rate_new = self._curve_tangent(q_new, direction, t)
             if rate_new * rate <= 0 or (v_new - v) * direction < 0:
                 # the fold lies within this step: bisect the arclength on the sign of dv/ds
                 a, b = 0.0, ds
                 best = max(v, v_new) if direction > 0 else min(v, v_new)
+                s_best = ds if best == v_new else 0.0
                 while b - a > 1e-9:
                     m = 0.5 * (a + b)
                     qm = self._arclength_step(q, t, m)
                     if qm is None:
                         break
                     vm = float(self.driver_values(qm[None, :])[0])
-                    best = max(best, vm) if direction > 0 else min(best, vm)
+                    if (vm - best) * direction > 0:
+                        best, s_best = vm, m
                     _, rm = self._curve_tangent(qm, direction, t)
                     if rm * rate > 0:
                         a = m
                     else:
                         b = m
-                return float(best)
+                if target is not None and (best - target) * direction >= 0:
+                    return "target", float(target), self._bisect_target(q, t, 0.0, s_best, target, direction)
+                return "fold", float(best), None
             q, v, t, rate = q_new, v_new, t_new, rate_new
             ds = min(ds * 1.5, 0.1)
-        return float(v)
+        return "stalled", float(v), None
+
+    def _bisect_target(self, q, t, a, b, target, direction):
+        """The point of the arclength step from ``q`` along ``t`` where the driver reaches ``target``,
+        the driver short of it at arclength ``a`` and not short at ``b``."""
+        while b - a > 1e-13 * max(1.0, b):
+            m = 0.5 * (a + b)
+            qm = self._arclength_step(q, t, m)
+            if qm is None:
+                break
+            if (float(self.driver_values(qm[None, :])[0]) - target) * direction < 0:
+                a = m
+            else:
+                b = m
+        return self._arclength_step(q, t, b)
+
+    def _walk_steps(self, q, v, direction, target, resolution):
+        """As :meth:`_walk_arclength` where the closures leave more than a curve: driver steps of
+        1 deg (or 1 mm) with step halving; where they cannot go on, the end is found by bisection."""
+        step = 1.0 * DEG if self.driver.unit == "rad" else 1.0 * MM
+        history = [(v, q)]
+        while True:
+            nxt = v + direction * step
+            if (nxt - target) * direction > 0:
+                nxt = target
+            out = self._advance(history, nxt, resolution / 4)
+            if out is None:
+                good_v, good_q = history[-1]
+                lo_range, hi_range = self.driver.range
+                limit = hi_range if direction > 0 else lo_range
+                end = self._interval_end_by_steps(PoseSolution(good_q, good_v, 0.0, 0), direction, limit, resolution)
+                return "fold", float(end), None
+            v = nxt
+            if v == target:
+                return "target", float(target), out[0]
 
     def _interval_end_by_steps(self, sol, direction, limit, resolution):
         """End of the driver's feasible interval by continuation in driver steps and bisection."""
@@ -614,6 +769,7 @@ class ClosedLoopSolver:
         model = self.model
         x = pin.integrate(model, q, t * ds)
         for _ in range(self.max_iterations):
+            self._corrector_iterations += 1
             r, J = self.evaluate(x[None, :], 0.0)
             d = pin.difference(model, q, x)
             F = np.concatenate([r[0, : self.m], [t @ d - ds]])
@@ -629,6 +785,140 @@ class ClosedLoopSolver:
             if np.linalg.norm(pin.difference(model, q, x)) > 4 * ds + 1e-9:
                 return None
         return None
+
+
+@dataclass(frozen=True)
+class _Halt:
+    """Where a continuation stopped short of its target, and why.
+
+    ``kind``: ``'fold'`` (``value``: the fold's driver value), ``'stalled'`` (``value``: the last
+    driver value reached) or ``'unassembled'`` (the start does not assemble; ``residual`` [m]).
+    ``start_value`` and ``start_q``: the assembled start of the continuation.
+    """
+
+    kind: str
+    value: float | None
+    start_value: float
+    start_q: np.ndarray | None
+    residual: float = 0.0
+
+
+class _BranchWalk:
+    """One continuation along the branch of its start pose, value by value.
+
+    Holds the poses solved so far (``sols``), the last few for prediction (``history``), and the
+    branch's ends once met (``ends``: direction -> driver value [SI], a fold or the end of the
+    driver's range). A value beyond an end is past it: it gets no pose, and nothing is sought
+    on another branch.
+    """
+
+    def __init__(self, solver: ClosedLoopSolver, values: np.ndarray, guess: np.ndarray, resolution: float):
+        self.solver = solver
+        self.values = values
+        self.guess = guess
+        self.resolution = resolution
+        self.min_step = resolution / 4
+        self.sols: list = [None] * len(values)
+        self.history: list = []
+        self.ends: dict[int, float] = {}
+        self.past: dict[int, set] = {-1: set(), 1: set()}
+        self.start: str | None = None
+        self.sign = 0  # orientation of the branch (ClosedLoopSolver._orientation), 0 when unknown
+
+    def _beyond(self, v: float) -> int:
+        for d, x in self.ends.items():
+            if (v - x) * d > 0:
+                return d
+        return 0
+
+    def _end(self, direction: int) -> float:
+        """The branch's end in ``direction``, found once from the last pose reached."""
+        if direction not in self.ends:
+            v, q = self.history[-1]
+            self.ends[direction] = self.solver.interval_end(PoseSolution(q, v, 0.0, 0), direction, self.resolution)
+        return self.ends[direction]
+
+    def _accept(self, i: int, sol: PoseSolution) -> None:
+        self.sols[i] = sol
+        self.history.append((self.values[i], sol.q))
+        del self.history[:-3]
+
+    def rewind(self, prev: int, a: int) -> None:
+        """Forget value ``a`` and continue from value ``prev`` again (if it was solved)."""
+        self.sols[a] = None
+        self.past[-1].discard(a)
+        self.past[1].discard(a)
+        if self.sols[prev] is not None:
+            self.history = [(self.values[prev], self.sols[prev].q)]
+
+    def step(self, i: int) -> None:
+        """Solve value ``i`` on the branch, or mark it past a fold."""
+        if not self.history:
+            self._begin(i)
+            return
+        v = float(self.values[i])
+        d = self._beyond(v)
+        if d:
+            self.past[d].add(i)
+            return
+        s = self.solver
+        last_v, last_q = self.history[-1]
+        if v == last_v:  # a value asked again: the same pose
+            self._accept(i, PoseSolution(last_q.copy(), v, float(s.closure_residual(last_q)[0]), 0, "continuation"))
+            return
+        out = s._advance(self.history, v, self.min_step)
+        if out is not None and self.sign and s._orientation(out[0]) != self.sign:
+            out = None  # the corrector crossed a fold onto the curve's other side: not this branch
+        if out is not None:
+            self._accept(i, s._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
+                                         method="continuation")[0])
+            return
+        self.history = [(last_v, last_q)]
+        d = 1 if v > last_v else -1
+        if (v - self._end(d)) * d > 0:
+            self.past[d].add(i)
+            return
+        # inside the branch's interval, where stepping in the driver failed (a sharp turn):
+        # follow the curve itself
+        sol, _ = s._continue_to(last_q, last_v, v, self.resolution)
+        if sol is not None:
+            self._accept(i, sol)
+
+    def _begin(self, i: int) -> None:
+        """The first pose: Newton from the guess, else continuation along the guess's branch."""
+        s = self.solver
+        v = float(self.values[i])
+        Q, it, ok, r = s._assemble(self.guess, v)
+        if ok[0]:
+            sol = s._solutions(Q, it, r)[0]
+        else:
+            sol, halt = s._continue_from(self.guess, v, self.resolution)
+            if sol is None:
+                if halt.kind == "fold":
+                    # the guess's branch ends before this value: follow that branch from the guess
+                    d = 1 if v > halt.start_value else -1
+                    self.history = [(halt.start_value, halt.start_q)]
+                    self.ends[d] = halt.value
+                    self.past[d].add(i)
+                    self.sign = s._orientation(halt.start_q)
+                    self.start = "continuation"
+                return
+        self.start = sol.method
+        self.sign = s._orientation(sol.q)
+        self.history = []
+        self._accept(i, sol)
+
+    def folds(self) -> list[Fold]:
+        """The folds met, each with the requested values past it (in the order asked)."""
+        lo_range, hi_range = self.solver.driver.range
+        met = []
+        for d in (-1, 1):
+            x = self.ends.get(d)
+            if x is None or not self.past[d] or x == (hi_range if d > 0 else lo_range):
+                continue
+            idx = sorted(self.past[d])
+            met.append((idx[0], Fold(float(x), d, self.values[idx].copy())))
+        return [f for _, f in sorted(met, key=lambda m: m[0])]
 
 
 def _path_joints(mech: Mechanism) -> set[str]:
