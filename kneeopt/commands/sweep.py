@@ -63,6 +63,13 @@ def parse_sets(items, mech) -> dict[str, float]:
     return out
 
 
+def _shown(values, unit, first: int = 10) -> str:
+    """The first values [SI] for a person, in deg or mm."""
+    from ..units import to_display
+
+    return ", ".join(f"{to_display(v, unit):g}" for v in values[:first]) + (" ..." if len(values) > first else "")
+
+
 def run(args) -> int:
     from ..io.sweep import write_sweep
     from ..kinematics.solver import ClosedLoopSolver
@@ -107,9 +114,18 @@ def run(args) -> int:
     print(f"{mech.name}: {int(result.feasible.sum())}/{len(values)} poses solved along {args.driver} "
           f"in {elapsed:.3f} s; feasible {args.driver} interval(s) {iv} {du}; "
           f"largest closure residual {result.residual.max() * 1e3:.2e} mm")
+    # One branch: values past a fold of the followed branch get no row and are named with their fold
+    # here and in sweep.json; that is a valid result (exit 0), since nothing past the fold is reported
+    # as solved.
     bad = result.infeasible_values
     if bad.size:
-        shown = ", ".join(f"{to_display(v, unit):g}" for v in bad[:10]) + (" ..." if bad.size > 10 else "")
-        print(f"no real solution at {bad.size} value(s) of {args.driver} [{du}]: {shown}", file=sys.stderr)
+        print(f"no real solution at {bad.size} value(s) of {args.driver} [{du}] on the followed branch: "
+              f"{_shown(bad, unit)}", file=sys.stderr)
+    for f in result.folds:
+        print(f"{f.past.size} value(s) past the fold at {to_display(f.value, unit):.2f} {du}: {_shown(f.past, unit)}",
+              file=sys.stderr)
+    if result.start == "continuation":
+        print("the first pose was found by continuation from the reference configuration (Newton from it failed)",
+              file=sys.stderr)
     print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_figure else ", sweep.png"))
     return 0

@@ -26,6 +26,12 @@ def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = No
         "samples_requested": int(result.requested.size),
         "samples_solved": int(result.feasible.sum()),
         f"infeasible_values_{du}": [to_display(v, unit) for v in result.infeasible_values],
+        # one branch: the folds the sweep reached and the requested values past each (no rows)
+        f"folds_{du}": [to_display(f.value, unit) for f in result.folds],
+        "past_fold": [{f"fold_{du}": to_display(f.value, unit), "side": "above" if f.direction > 0 else "below",
+                       f"values_{du}": [to_display(v, unit) for v in f.past]} for f in result.folds],
+        f"unsolved_values_{du}": [to_display(v, unit) for v in result.unsolved_values],
+        "start": result.start,
         "max_closure_residual_mm": float(np.max(result.residual) * 1e3),
         "newton_iterations": int(np.sum(result.iterations)),
         "held_joints": {k: v for k, v in (hold or {}).items()},

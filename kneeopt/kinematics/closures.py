@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from ..errors import ModelError
 from ..model.mechanism import Closure, Mechanism
 from .state import BatchKinematics
 
@@ -83,7 +84,10 @@ class SpherePlaneTerm(ClosureTerm):
 
     The sphere is centred at ``point1`` (on its link) with the radius parameter;
     the plane passes through ``point2`` with the outward unit ``normal`` given in
-    ``point2``'s link frame. The Jacobian is ``n . (J_w2 - J_w1)`` with ``n``
+    ``point2``'s link frame: the normal points from the plane's body towards the
+    sphere, so the residual is ``n . (C - P) - r`` and the sphere centre lies on the
+    normal's positive side (:meth:`centre_distance` > 0, checked where assembly
+    starts and at the first assembled pose by :func:`check_contact_sides`). The Jacobian is ``n . (J_w2 - J_w1)`` with ``n``
     coal's contact normal (from body 1 to body 2) and ``J_w`` the velocity
     Jacobians of the material points at coal's witness points, so other convex
     shape pairs follow the same path.
@@ -130,6 +134,13 @@ class SpherePlaneTerm(ClosureTerm):
     def value(self, bk):
         return self._distance(bk)[0][:, None]
 
+    def centre_distance(self, bk) -> np.ndarray:
+        """Signed distance (N,) [m] of the sphere centre from the plane along the normal."""
+        C = bk.position(self.closure.point1)
+        P = bk.position(self.closure.point2)
+        Rn = bk.rotation(self.plane_link) @ self.normal_local
+        return np.einsum("ni,ni->n", C - P, Rn)
+
     def jacobian(self, bk):
         _, W1, W2, Nrm = self._distance(bk)
         J1 = bk.material_point_jacobian(self.sphere_link, W1)
@@ -143,3 +154,27 @@ TERMS = {"coincident": CoincidenceTerm, "distance": DistanceTerm, "sphere_plane"
 def closure_terms(mech: Mechanism) -> list[ClosureTerm]:
     """One residual term per closure of the mechanism, in file order."""
     return [TERMS[c.kind](c, mech) for c in mech.closures]
+
+
+def check_contact_sides(terms: list[ClosureTerm], bk: BatchKinematics, where: str, source: str | None = None) -> None:
+    """Every ``sphere_plane`` sphere centre on its normal's positive side at the batch's configurations.
+
+    Raises
+    ------
+    ModelError
+        A centre on the plane or behind it: the closure, its signed distance [mm] and ``where``.
+        From a start that has the bones where they belong this means the file's ``normal`` points
+        into the plane's body, and assembly would push the sphere through the plane.
+    """
+    for t in terms:
+        if not isinstance(t, SpherePlaneTerm):
+            continue
+        d = t.centre_distance(bk)
+        bad = np.flatnonzero(~(d > 0))
+        if bad.size:
+            c = t.closure
+            raise ModelError(
+                f"the sphere centre {c.point1} is {d[bad[0]] * 1e3:.4g} mm from the plane through {c.point2} along "
+                f"the normal {' '.join(f'{x:g}' for x in t.normal_local)} at {where}; it must be on the normal's "
+                f"positive side (the normal points from the plane's body towards the sphere)",
+                source=source, element=f"<closure name='{c.name}' type='sphere_plane'>")

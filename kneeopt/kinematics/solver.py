@@ -28,7 +28,7 @@ import pinocchio as pin
 from ..errors import InfeasiblePoseError, UnknownNameError
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit, to_display
-from .closures import closure_terms
+from .closures import SpherePlaneTerm, check_contact_sides, closure_terms
 from .drivers import Driver, make_driver
 from .state import BatchKinematics
 
@@ -144,6 +144,7 @@ class ClosedLoopSolver:
                  driver_tol: float = 1e-12, max_iterations: int = 30, max_jump: float = 0.5):
         self.mech = mech
         self.terms = closure_terms(mech)
+        self._contacts = any(isinstance(t, SpherePlaneTerm) for t in self.terms)
         self.m = sum(t.size for t in self.terms)
         self.driver: Driver | None = make_driver(mech, driver) if isinstance(driver, str) else driver
         users = list(self.terms) + ([self.driver] if self.driver is not None else [])
@@ -354,7 +355,14 @@ class ClosedLoopSolver:
 
     def _assemble(self, q0: np.ndarray, target, max_jump: float = np.inf):
         """Newton from one guess; far from a solution, where the side chains alone may not get
-        there, every joint is let help."""
+        there, every joint is let help. ``sphere_plane`` contacts must have their sphere centres on
+        the normal's positive side at the reference configuration, when that is the guess (the
+        file's own pose: a centre behind its plane there means the normal points the wrong way;
+        any other guess may lie off the contact and is projected onto it), and at the pose
+        assembled (a ModelError otherwise)."""
+        if self._contacts and np.array_equal(q0, self.q_reference):
+            check_contact_sides(self.terms, self.bk.update(q0[None, :], jacobians=False),
+                                "the reference configuration", self.mech.source)
         Q, it, ok, r = self.newton(q0[None, :], target, max_jump=max_jump)
         if not ok[0] and self.knee_dofs.any() and not self.knee_dofs.all():
             self._side_chains_first = False
@@ -363,6 +371,9 @@ class ClosedLoopSolver:
                 it = it + it2
             finally:
                 self._side_chains_first = True
+        if ok[0] and self._contacts:
+            check_contact_sides(self.terms, self.bk.update(Q[:1], jacobians=False),
+                                "the first assembled pose", self.mech.source)
         return Q, it, ok, r
 
     def _show(self, v) -> str:
@@ -473,6 +484,8 @@ class ClosedLoopSolver:
             limit = min(self.max_jump, max(0.25 * step_q, 1e-7))
             Q, it, ok, r = self.newton(q_pred[None, :], goal, max_jump=limit)
             total += int(it[0])
+            if ok[0] and not self._same_side(history[-1][1], Q[0]):
+                ok[0] = False  # converged across a fold, onto the curve's other sheet: not this branch
             if ok[0]:
                 history.append((goal, Q[0]))
                 del history[:-3]
@@ -626,16 +639,25 @@ class ClosedLoopSolver:
         sv = np.linalg.svd(Jc, compute_uv=False) if Jc.size else np.zeros(0)
         return Jc.shape[1] - int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
 
-    def _orientation(self, q) -> int:
-        """Sign of the determinant of the closures' and driver's Jacobian at ``q`` (0: not square).
+    def _same_side(self, q_prev: np.ndarray, q_new: np.ndarray) -> bool:
+        """False when ``q_new`` lies across a fold from the solution ``q_prev`` (on the curve's other sheet).
 
-        Along one branch between two folds of a 1-DoF mechanism the sign stays the same; a simple
-        fold changes it, so a pose with the other sign lies on the far side of a fold.
+        The test is the sign of det [J; N^T], J the closures' and driver's Jacobian (active
+        columns) and N a basis of its null space at ``q_prev`` (the directions nothing determines,
+        such as a ligament chain's spin about its own axis; none for a square system): between
+        two folds the sign stays the same, and a simple fold changes it.
         """
-        if self.rows != int(self.active.sum()):
-            return 0
-        _, J = self.evaluate(q[None, :], 0.0)
-        return int(np.sign(np.linalg.det(J[0][:, self.active])))
+        _, J = self.evaluate(np.array([q_prev, q_new]), 0.0)
+        Ja = J[:, :, self.active]
+        if Ja.shape[1] != Ja.shape[2]:
+            _, sv, Vt = np.linalg.svd(Ja[0])
+            rank = int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
+            if rank < Ja.shape[1]:
+                return True  # redundant equations: no such test
+            N = Vt[rank:]
+            Ja = np.concatenate([Ja, np.broadcast_to(N, (2,) + N.shape)], axis=1)
+        d = np.linalg.det(Ja)
+        return bool(d[0] * d[1] > 0)
 
     def _walk_arclength(self, q, v, direction, target=None):
         """Follow the closures' solution curve from the solution ``q`` (driver value ``v``) by
@@ -659,7 +681,8 @@ class ClosedLoopSolver:
             v_new = float(self.driver_values(q_new[None, :])[0])
             if target is not None and (v_new - target) * direction >= 0:
                 return "target", float(target), self._bisect_target(q, t, 0.0, ds, target, direction)
-            if (v_new - limit) * direction >= 0:
+            if (v_new - limit) * direction >= 0 or (self.driver.unit == "rad" and abs(v_new - v) > np.pi):
+                # the range's end, or an angle that wrapped around through it (atan2 at +-pi)
                 return "limit", float(limit), None
             t_new, rate_new = self._curve_tangent(q_new, direction, t)
             if rate_new * rate <= 0 or (v_new - v) * direction < 0:
@@ -823,7 +846,6 @@ class _BranchWalk:
         self.ends: dict[int, float] = {}
         self.past: dict[int, set] = {-1: set(), 1: set()}
         self.start: str | None = None
-        self.sign = 0  # orientation of the branch (ClosedLoopSolver._orientation), 0 when unknown
 
     def _beyond(self, v: float) -> int:
         for d, x in self.ends.items():
@@ -867,8 +889,6 @@ class _BranchWalk:
             self._accept(i, PoseSolution(last_q.copy(), v, float(s.closure_residual(last_q)[0]), 0, "continuation"))
             return
         out = s._advance(self.history, v, self.min_step)
-        if out is not None and self.sign and s._orientation(out[0]) != self.sign:
-            out = None  # the corrector crossed a fold onto the curve's other side: not this branch
         if out is not None:
             self._accept(i, s._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
                                          method="continuation")[0])
@@ -900,11 +920,9 @@ class _BranchWalk:
                     self.history = [(halt.start_value, halt.start_q)]
                     self.ends[d] = halt.value
                     self.past[d].add(i)
-                    self.sign = s._orientation(halt.start_q)
                     self.start = "continuation"
                 return
         self.start = sol.method
-        self.sign = s._orientation(sol.q)
         self.history = []
         self._accept(i, sol)
 

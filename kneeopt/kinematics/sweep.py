@@ -17,7 +17,7 @@ from ..errors import InfeasiblePoseError
 from ..model.mechanism import Mechanism
 from ..motion import Motion
 from ..units import display_unit, to_display
-from .solver import ClosedLoopSolver, PathResult
+from .solver import ClosedLoopSolver, Fold, PathResult
 from .state import Kinematics
 
 
@@ -45,7 +45,13 @@ class SweepResult:
     probes : dict[str, (k,) array]
         Lengths of the length probes [m].
     intervals : list of [lo, hi]
-        Feasible intervals of the driver [SI].
+        Feasible interval of the driver on the followed branch [SI] (at most one).
+    folds : list of Fold
+        The folds of the followed branch that the sweep reached, each with the requested
+        values past it [SI] (they have no row: the sweep does not change branch).
+    start : str or None
+        How the first pose was found: ``'newton'`` (from the start guess) or ``'continuation'``
+        (along the branch of the start guess, where Newton failed).
     """
 
     mech: Mechanism
@@ -61,10 +67,26 @@ class SweepResult:
     probes: dict = field(default_factory=dict)
     intervals: list = field(default_factory=list)
     path: PathResult | None = None
+    folds: list[Fold] = field(default_factory=list)
+    start: str | None = None
 
     @property
     def infeasible_values(self) -> np.ndarray:
+        """Every requested value without a row [SI], past a fold or not."""
         return self.requested[~self.feasible]
+
+    @property
+    def past_fold(self) -> np.ndarray:
+        """(n,) bool: the requested value lies past a fold of the followed branch."""
+        out = np.zeros(len(self.requested), dtype=bool)
+        for f in self.folds:
+            out |= np.isin(self.requested, f.past)
+        return out
+
+    @property
+    def unsolved_values(self) -> np.ndarray:
+        """Requested values without a row that are not past a fold [SI] (the solver found no pose)."""
+        return self.requested[~self.feasible & ~self.past_fold]
 
     def columns(self) -> dict[str, np.ndarray]:
         """The ``sweep.csv`` columns in order, in mm and degrees."""
@@ -95,7 +117,8 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
     DriverRangeError
         A value outside the driver's range.
     InfeasiblePoseError
-        No value of the sweep has a real solution.
+        No value of the sweep has a real solution on the branch of the start pose (the
+        message names the fold the values lie past, when they do).
     """
     solver = solver or ClosedLoopSolver(mech, driver, hold=hold)
     values = np.asarray(values, dtype=float).reshape(-1)
@@ -104,9 +127,12 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
     if not ok.any():
         d = solver.driver
         lo, hi = to_display(values.min(), d.unit), to_display(values.max(), d.unit)
+        why = "".join(f"; every value lies past the fold at {to_display(f.value, d.unit):.6g} {display_unit(d.unit)} "
+                      f"of the branch of the start pose" for f in path.folds if f.past.size == values.size)
         raise InfeasiblePoseError(
             f"{mech.source or mech.name}: no real solution for driver '{driver}' anywhere in "
-            f"[{lo:g}, {hi:g}] {display_unit(d.unit)}"
+            f"[{lo:g}, {hi:g}] {display_unit(d.unit)}{why}",
+            fold=path.folds[0].value if path.folds else None,
         )
     sols = [s for s in path.solutions if s is not None]
     Q = np.array([s.q for s in sols])
@@ -128,4 +154,4 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
                     mech.fixed_link, mech.moving_link)
     return SweepResult(mech, driver, solver.driver.unit, values, ok, motion, Q,
                        np.array([s.residual for s in sols]), np.array([s.iterations for s in sols]),
-                       points, probes, [list(iv) for iv in path.intervals], path)
+                       points, probes, [list(iv) for iv in path.intervals], path, list(path.folds), path.start)
