@@ -258,7 +258,7 @@ def test_cli_single_pose_by_continuation(tmp_path, capsys):
     out = tmp_path / "P"
     assert main(["sweep", str(TIBIA_FIXED), "--driver", "flexion", "--start", "150", "--stop", "150", "--step", "1",
                  "--out", str(out), "--no-figure"]) == 0
-    assert "found by continuation" in capsys.readouterr().err
+    assert "the branch was followed from the reference configuration by continuation" in capsys.readouterr().err
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["samples_solved"] == 1 and summary["start"] == "continuation"
 

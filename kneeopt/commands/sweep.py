@@ -125,7 +125,7 @@ def run(args) -> int:
         print(f"{f.past.size} value(s) past the fold at {to_display(f.value, unit):.2f} {du}: {_shown(f.past, unit)}",
               file=sys.stderr)
     if result.start == "continuation":
-        print("the first pose was found by continuation from the reference configuration (Newton from it failed)",
-              file=sys.stderr)
+        print(f"Newton from the reference configuration failed at {args.driver} = {_shown(values[:1], unit)} {du}: "
+              f"the branch was followed from the reference configuration by continuation", file=sys.stderr)
     print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_figure else ", sweep.png"))
     return 0

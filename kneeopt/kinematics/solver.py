@@ -176,6 +176,8 @@ class ClosedLoopSolver:
                 self.knee_dofs[js.idx_v:js.idx_v + js.nv] = True
         self._side_chains_first = True
         self._corrector_iterations = 0  # arclength corrector iterations, counted for the poses they find
+        self._last_jacobians = None  # Jacobians at newton's last result
+        self._side_cache = None  # (q, Jacobian at q) of _same_side's last new pose
         self.driver_tol = driver_tol
         # residuals divided by their tolerances: converged when every entry is at most 1
         self._inv_tol = np.full(self.rows, 1.0 / tol)
@@ -298,6 +300,7 @@ class ClosedLoopSolver:
             grow[idx[worse]] += 1
             failed[idx[grow[idx] >= 4]] = True
             best[idx] = np.minimum(best[idx], ei)
+        self._last_jacobians = J  # at the returned Q, for a caller that needs them (no re-evaluation)
         return Q, iters, done & ~failed, r
 
     def _solutions(self, Q, iters, r, idx=None, targets=None, method: str = "newton"):
@@ -484,13 +487,14 @@ class ClosedLoopSolver:
             limit = min(self.max_jump, max(0.25 * step_q, 1e-7))
             Q, it, ok, r = self.newton(q_pred[None, :], goal, max_jump=limit)
             total += int(it[0])
-            if ok[0] and not self._same_side(history[-1][1], Q[0]):
+            q_new = Q[0]
+            if ok[0] and not self._same_side(history[-1][1], q_new, self._last_jacobians[0]):
                 ok[0] = False  # converged across a fold, onto the curve's other sheet: not this branch
             if ok[0]:
-                history.append((goal, Q[0]))
+                history.append((goal, q_new))
                 del history[:-3]
                 if goal == target:
-                    return Q[0], total, r[0]
+                    return q_new, total, r[0]
                 goal = target
                 continue
             last = history[-1][0]
@@ -639,16 +643,23 @@ class ClosedLoopSolver:
         sv = np.linalg.svd(Jc, compute_uv=False) if Jc.size else np.zeros(0)
         return Jc.shape[1] - int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
 
-    def _same_side(self, q_prev: np.ndarray, q_new: np.ndarray) -> bool:
+    def _same_side(self, q_prev: np.ndarray, q_new: np.ndarray, J_new: np.ndarray | None = None) -> bool:
         """False when ``q_new`` lies across a fold from the solution ``q_prev`` (on the curve's other sheet).
 
         The test is the sign of det [J; N^T], J the closures' and driver's Jacobian (active
         columns) and N a basis of its null space at ``q_prev`` (the directions nothing determines,
         such as a ligament chain's spin about its own axis; none for a square system): between
-        two folds the sign stays the same, and a simple fold changes it.
+        two folds the sign stays the same, and a simple fold changes it. ``J_new``: the Jacobian
+        at ``q_new`` if known; the one at ``q_prev`` is kept from the previous call when
+        ``q_prev`` was that call's ``q_new``.
         """
-        _, J = self.evaluate(np.array([q_prev, q_new]), 0.0)
-        Ja = J[:, :, self.active]
+        cached = self._side_cache
+        J_prev = cached[1] if cached is not None and cached[0] is q_prev else None
+        if J_prev is None or J_new is None:
+            _, J = self.evaluate(np.array([q_prev, q_new]), 0.0)
+            J_prev, J_new = (J[0] if J_prev is None else J_prev), (J[1] if J_new is None else J_new)
+        self._side_cache = (q_new, J_new)
+        Ja = np.array([J_prev[:, self.active], J_new[:, self.active]])
         if Ja.shape[1] != Ja.shape[2]:
             _, sv, Vt = np.linalg.svd(Ja[0])
             rank = int((sv > 1e-9 * max(sv[0] if sv.size else 0.0, 1e-300)).sum())
@@ -846,6 +857,7 @@ class _BranchWalk:
         self.ends: dict[int, float] = {}
         self.past: dict[int, set] = {-1: set(), 1: set()}
         self.start: str | None = None
+        self.gave_up = False  # continuation from the guess stalled, or the guess does not assemble
 
     def _beyond(self, v: float) -> int:
         for d, x in self.ends.items():
@@ -862,8 +874,9 @@ class _BranchWalk:
 
     def _accept(self, i: int, sol: PoseSolution) -> None:
         self.sols[i] = sol
-        self.history.append((self.values[i], sol.q))
-        del self.history[:-3]
+        if not self.history or self.history[-1][0] != self.values[i]:  # _advance has put it there already
+            self.history.append((self.values[i], sol.q))
+            del self.history[:-3]
 
     def rewind(self, prev: int, a: int) -> None:
         """Forget value ``a`` and continue from value ``prev`` again (if it was solved)."""
@@ -911,8 +924,11 @@ class _BranchWalk:
         Q, it, ok, r = s._assemble(self.guess, v)
         if ok[0]:
             sol = s._solutions(Q, it, r)[0]
+        elif self.gave_up:
+            return  # continuation from the guess has stopped short once already: Newton only
         else:
             sol, halt = s._continue_from(self.guess, v, self.resolution)
+            self.gave_up = sol is None and halt.kind != "fold"
             if sol is None:
                 if halt.kind == "fold":
                     # the guess's branch ends before this value: follow that branch from the guess
