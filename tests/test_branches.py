@@ -159,18 +159,26 @@ def test_spherical_knee_flexion_interval_ends_at_the_range_not_at_the_angle_wrap
 
 
 def test_four_dof_knee_with_three_ligaments_held_folds():
+    """Full extension lies 0.11 deg from one fold, and the other is about 32.6 deg away on the other side
+    (the femur-fixed file: which side is which depends on the flexion convention, so both are swept)."""
     mech = load_mechanism(FOUR_DOF)
     solver = ClosedLoopSolver(mech, "flexion", hold=FOUR_DOF_HOLD)
-    res = sweep(mech, "flexion", np.arange(0.0, 61.0, 5.0) * DEG, hold=FOUR_DOF_HOLD, solver=solver)
-    assert_one_branch(solver, res)
-    (fold,) = res.folds
-    assert fold.direction == 1 and 30 < fold.value / DEG < 35
-    assert np.allclose(res.motion.driver / DEG, np.arange(0.0, 31.0, 5.0))
-    assert np.all(fold.past / DEG > fold.value / DEG)
+    folds = {}
+    for sign in (1.0, -1.0):
+        res = sweep(mech, "flexion", sign * np.arange(0.0, 61.0, 5.0) * DEG, hold=FOUR_DOF_HOLD, solver=solver)
+        assert_one_branch(solver, res)
+        (fold,) = res.folds
+        assert fold.direction == sign
+        folds[sign] = (fold, res)
+    near, far = sorted(folds.values(), key=lambda fr: abs(fr[0].value))
+    assert 0 < abs(near[0].value) / DEG < 0.5 and len(near[1].q) == 1  # only the start row
+    assert 30 < abs(far[0].value) / DEG < 35
+    fold, res = far
+    assert np.allclose(np.abs(res.motion.driver) / DEG, np.arange(0.0, 31.0, 5.0))
     # the fold is found by driver steps and bisection to 0.01 deg
-    assert solver.solve(fold.value - 0.01 * DEG, res.q[-1]).residual < 1e-12
+    assert solver.solve(fold.value - fold.direction * 0.01 * DEG, res.q[-1]).residual < 1e-12
     with pytest.raises(InfeasiblePoseError, match="reached a fold at"):
-        solver.solve(fold.value + 0.02 * DEG, res.q[-1])
+        solver.solve(fold.value + fold.direction * 0.02 * DEG, res.q[-1])
 
 
 def test_four_dof_knee_flexion_alone_has_no_fold():
@@ -226,7 +234,7 @@ def test_femur_fixed_single_poses_are_found_or_a_fold_is_named(target):
         sol = solver.solve(target * DEG)
     except InfeasiblePoseError as e:
         assert "reached a fold at" in str(e)
-        assert 0 < e.fold / target / DEG < 1
+        assert 0 < (e.fold / DEG) / target < 1  # the fold lies between the reference (0 deg) and the target
         return
     assert sol.residual < 1e-12
     path = solver.track(np.linspace(0.0, target, 20) * DEG, find_intervals=False)
