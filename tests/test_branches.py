@@ -181,6 +181,17 @@ def test_four_dof_knee_with_three_ligaments_held_folds():
         solver.solve(fold.value + fold.direction * 0.02 * DEG, res.q[-1])
 
 
+def test_four_dof_knee_folds_agree_between_its_two_files():
+    """The RRPP file and the free-tibia file are the same knee: the same rows and the same fold."""
+    values = np.arange(0.0, 61.0, 5.0) * DEG
+    a = sweep(load_mechanism(FOUR_DOF), "flexion", values, hold=FOUR_DOF_HOLD)
+    b = sweep(load_mechanism(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf"), "flexion", values, hold=FOUR_DOF_HOLD)
+    assert np.array_equal(a.feasible, b.feasible) and not a.feasible.all()
+    assert np.abs(a.motion.poses - b.motion.poses).max() < 1e-9
+    (fa,), (fb,) = a.folds, b.folds
+    assert abs(fa.value - fb.value) < 0.01 * DEG and np.array_equal(fa.past, fb.past)
+
+
 def test_four_dof_knee_flexion_alone_has_no_fold():
     mech = load_mechanism(FOUR_DOF)
     res = sweep(mech, "flexion", np.arange(0.0, 151.0, 10.0) * DEG)
