@@ -611,10 +611,16 @@ class ClosedLoopSolver:
         for m, i in enumerate(inner):
             if not ok[m]:  # fall back to stepping along the branch from the last solved pose
                 out = self._advance(hist, values[i], 0.0025 * DEG)
-                if out is None:
+                if out is not None:
+                    sols[i] = self._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
+                                              method="continuation")[0]
                     continue
-                sols[i] = self._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
-                                          method="continuation")[0]
+                # between two poses of the branch, the value is on it: follow the curve itself
+                sol, _ = self._continue_to(hist[-1][1], hist[-1][0], values[i])
+                if sol is not None:
+                    sols[i] = sol
+                    hist.append((values[i], sol.q))
+                    del hist[:-3]
             else:
                 hist.append((values[i], sols[i].q))
                 del hist[:-3]
