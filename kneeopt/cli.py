@@ -37,11 +37,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except KneeoptError as exc:
+        _close_progress_bars()
         print(f"kneeopt {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        _close_progress_bars()
         print(f"kneeopt {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _close_progress_bars() -> None:
+    """End any progress bar still drawn (on stderr) so that the error line starts a line of its own."""
+    tqdm = sys.modules.get("tqdm")
+    if tqdm is None:
+        return
+    for bar in list(getattr(tqdm.tqdm, "_instances", ())):
+        bar.close()
+    sys.stderr.flush()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -64,3 +64,7 @@ class SolverError(KneeoptError):
         super().__init__(message)
         self.problem = problem
         self.status = status
+
+
+class OutputError(KneeoptError):
+    """An output folder or file that cannot be written, or would lose files kneeopt did not write."""

@@ -1,7 +1,9 @@
-"""Where the project's own files are: the ``data/`` folder of tables typed from the seeds.
+"""Where the project's own files are: the ``data/`` folder of tables typed from the seeds, and ``urdf/``.
 
-In a checkout (and an editable install) it sits next to the package; with a plain install,
-run from the checkout, it is ``./data``; ``$KNEEOPT_DATA`` names it explicitly.
+Installed (``pip install .``), they are inside the package as ``kneeopt/_data`` and
+``kneeopt/_urdf`` (see setup.py); in a checkout and an editable install they are the
+top-level ``data/`` and ``urdf/`` next to the package. ``$KNEEOPT_DATA`` names the data
+folder explicitly and is searched first.
 """
 
 from __future__ import annotations
@@ -11,17 +13,32 @@ from pathlib import Path
 
 from .errors import DataError
 
+_PACKAGE = Path(__file__).resolve().parent
 
-def project_data_file(name: str) -> Path:
-    """Path of ``data/<name>``, searched in ``$KNEEOPT_DATA``, next to the package, then ``./data``."""
+
+def _folders(installed: str, checkout: str, env: str | None) -> list[Path]:
     candidates = []
-    if os.environ.get("KNEEOPT_DATA"):
-        candidates.append(Path(os.environ["KNEEOPT_DATA"]))
-    candidates.append(Path(__file__).resolve().parents[1] / "data")
-    candidates.append(Path.cwd() / "data")
-    for folder in candidates:
+    if env and os.environ.get(env):
+        candidates.append(Path(os.environ[env]))
+    candidates.append(_PACKAGE / installed)
+    candidates.append(_PACKAGE.parent / checkout)
+    return candidates
+
+
+def _find(name: str, folders: list[Path], what: str, hint: str) -> Path:
+    for folder in folders:
         if (folder / name).is_file():
             return folder / name
-    tried = ", ".join(str(c) for c in candidates)
-    raise DataError(f"project data file '{name}' not found (looked in {tried}); run from the kneeopt checkout "
-                    f"or set KNEEOPT_DATA to its data/ folder")
+    tried = ", ".join(str(c) for c in folders)
+    raise DataError(f"project {what} file '{name}' not found (looked in {tried}); {hint}")
+
+
+def project_data_file(name: str) -> Path:
+    """Path of the project's ``data/<name>``: in ``$KNEEOPT_DATA``, the installed package, or the checkout."""
+    return _find(name, _folders("_data", "data", "KNEEOPT_DATA"), "data",
+                 "reinstall kneeopt (pip install .) or set KNEEOPT_DATA to the checkout's data/ folder")
+
+
+def project_urdf_file(name: str) -> Path:
+    """Path of the project's ``urdf/<name>``: in the installed package or the checkout."""
+    return _find(name, _folders("_urdf", "urdf", None), "URDF", "reinstall kneeopt (pip install .)")

@@ -1,1 +1,16 @@
 """Sub-commands of the ``kneeopt`` CLI, one module per capability."""
+
+OVERWRITE_HELP = ("write into a non-empty folder that has no kneeopt-manifest.json, replacing files of the same "
+                  "names (other files are kept)")
+
+
+def add_overwrite(parser) -> None:
+    """The ``--overwrite`` flag every command that writes ``--out DIR`` takes."""
+    parser.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
+
+
+def output_folder(args, command: str, path=None):
+    """The checked output folder transaction of ``args.out`` (or ``path``): :class:`kneeopt.io.files.OutputFolder`."""
+    from ..io.files import OutputFolder
+
+    return OutputFolder(args.out if path is None else path, command, overwrite=getattr(args, "overwrite", False))

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from ..errors import DataError
 from ..io.files import atomic_write_json, atomic_write_text
 from ..units import MM
+from . import add_overwrite, output_folder
 
 BOARD_HELP = "chess:COLSxROWS:SQUARE (inner corners) or charuco:COLSxROWS:SQUARE:MARKER[:DICT[:FIRST_ID]] (squares)"
 
@@ -35,10 +35,12 @@ def cmd_calibrate(args) -> int:
         raise DataError("--square-mm goes with --board COLSxROWS; a full board spec already holds the square size")
     board = Board.parse(spec)
     images = expand_images(args.images)
-    res = calibrate(images, board, subpix_window=args.subpix_window)
-    out = Path(args.out)
-    cam_path = res.camera.to_json(out / "camera.json")
-    fig = calibration_errors(res.used, res.per_image_rms_px, res.camera.rms_px, out / "calibration_errors.png")
+    folder = output_folder(args, "calibrate")
+    with folder as out:
+        res = calibrate(images, board, subpix_window=args.subpix_window)
+        cam_path = folder.final(res.camera.to_json(out / "camera.json"))
+        fig = folder.final(calibration_errors(res.used, res.per_image_rms_px, res.camera.rms_px,
+                                              out / "calibration_errors.png"))
     K = res.camera.camera_matrix
     print(f"calibrated from {len(res.used)} of {len(images)} images: rms {res.camera.rms_px:.4f} px, "
           f"fx {K[0, 0]:.3f} fy {K[1, 1]:.3f} cx {K[0, 2]:.3f} cy {K[1, 2]:.3f} px")
@@ -49,18 +51,26 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_track(args) -> int:
-    import numpy as np
-
     from ..measure.camera import Camera
     from ..measure.images import expand_images
-    from ..measure.tracking import track
-    from ..viz.measure_figures import tracking_errors
 
     camera = Camera.from_json(args.camera)
     thigh, shank = _board(args.thigh), _board(args.shank)
     images = expand_images(args.images)
+    folder = output_folder(args, "track")
+    with folder as out:
+        path = _track_into(out, args, images, camera, thigh, shank)
+    print(f"wrote {folder.final(path)}")
+    return 0
+
+
+def _track_into(out, args, images, camera, thigh, shank):
+    import numpy as np
+
+    from ..measure.tracking import track
+    from ..viz.measure_figures import tracking_errors
+
     res = track(images, camera, thigh, shank, progress=not args.quiet, frame_rate_hz=args.fps)
-    out = Path(args.out)
     failures = [{"frame": f.index, "image": f.name, "reason": f.reason} for f in res.failures]
     report = {
         "camera": str(args.camera), "thigh": thigh.spec, "shank": shank.spec,
@@ -84,16 +94,25 @@ def cmd_track(args) -> int:
     tracking_errors(res.frames, out / "tracking_errors.png")
     for f in res.failures:
         print(f"frame {f.index} ({f.name}) failed: {f.reason}", file=sys.stderr)
-    print(f"tracked {len(good)} of {len(res.frames)} frames; wrote {path}")
-    return 0
+    print(f"tracked {len(good)} of {len(res.frames)} frames")
+    return path
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis import analyze
     from ..motion import Motion
-    from ..viz import measure_figures as figs
 
     motion = Motion.from_csv(args.motion)
+    folder = output_folder(args, "analyze")
+    with folder as out:
+        path, written = _analyze_into(out, args, motion)
+    print(f"wrote {folder.final(path)} and {', '.join(str(folder.final(w)) for w in written)}")
+    return 0
+
+
+def _analyze_into(out, args, motion):
+    from ..analysis import analyze
+    from ..viz import measure_figures as figs
+
     task = args.task
     if task == "mt1":
         res = analyze(motion, "mt1", extension=args.extension or "last", phase_limits_deg=tuple(args.phases),
@@ -102,7 +121,6 @@ def cmd_analyze(args) -> int:
         res = analyze(motion, "mt2", neutral=args.neutral, internal_axis=args.internal_axis)
     else:
         res = analyze(motion, "mt3", step=args.step)
-    out = Path(args.out)
     data = res.to_dict()
     data["motion"] = str(args.motion)
     path = atomic_write_json(out / "analysis.json", data)
@@ -119,22 +137,22 @@ def cmd_analyze(args) -> int:
         c = data["sphere"]["center_mm"]
         print(f"MT3: sphere centre ({c[0]:.4f}, {c[1]:.4f}, {c[2]:.4f}) mm, radius {data['sphere']['radius_mm']:.4f} mm, "
               f"mean |residual| {data['sphere']['mean_abs_residual_mm']:.4f} mm")
-    print(f"wrote {path} and {', '.join(str(w) for w in written)}")
-    return 0
+    return path, written
 
 
 def cmd_accuracy(args) -> int:
     from ..measure.accuracy import accuracy_study
 
+    folder = output_folder(args, "accuracy") if args.out is not None else None
     st = accuracy_study(operators=args.operators, repeats=args.repeats, noise=args.noise, blur_px=args.blur_px,
                         distance=args.distance_mm * MM, seed=args.seed)
     text = "Table 4.1 (trueness)\n" + st.table_4_1() + "\n\nTable 4.2 (precision)\n" + st.table_4_2() + "\n"
     print(text, end="")
-    if args.out:
-        out = Path(args.out)
-        atomic_write_json(out / "accuracy.json", st.to_dict())
-        atomic_write_text(out / "accuracy_tables.txt", text)
-        print(f"wrote {out / 'accuracy.json'} and {out / 'accuracy_tables.txt'}")
+    if folder is not None:
+        with folder as out:
+            atomic_write_json(out / "accuracy.json", st.to_dict())
+            atomic_write_text(out / "accuracy_tables.txt", text)
+        print(f"wrote {folder.path / 'accuracy.json'} and {folder.path / 'accuracy_tables.txt'}")
     return 0
 
 
@@ -145,6 +163,7 @@ def register(subparsers) -> None:
     p.add_argument("--square-mm", type=float, help="square side [mm] for --board COLSxROWS")
     p.add_argument("--subpix-window", type=int, default=None, help="corner refinement half window [px] (default: adapted)")
     p.add_argument("--out", required=True, help="output folder (camera.json, calibration_errors.png)")
+    add_overwrite(p)
     p.set_defaults(func=cmd_calibrate)
 
     p = subparsers.add_parser("track", help="track thigh and shank patterns; write the relative motion")
@@ -155,6 +174,7 @@ def register(subparsers) -> None:
     p.add_argument("--fps", type=float, default=None, help="frame rate [Hz] to write a time column")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output folder (motion.csv, tracking.json, tracking_errors.png)")
+    add_overwrite(p)
     p.set_defaults(func=cmd_track)
 
     p = subparsers.add_parser("analyze", help="motion-task analyses MT1-MT3 of a measured motion")
@@ -168,6 +188,7 @@ def register(subparsers) -> None:
     p.add_argument("--internal-axis", default=None, help="MT2: axis of internal rotation in the shank frame (x, -y, ...)")
     p.add_argument("--step", type=int, default=1, help="MT3: poses per displacement for the screw axes")
     p.add_argument("--out", required=True, help="output folder (analysis.json and figures)")
+    add_overwrite(p)
     p.set_defaults(func=cmd_analyze)
 
     p = subparsers.add_parser("accuracy", help="synthetic accuracy study (seed Tables 4.1 and 4.2)")
@@ -178,4 +199,5 @@ def register(subparsers) -> None:
     p.add_argument("--distance-mm", type=float, default=650.0)
     p.add_argument("--seed", type=int, default=4311)
     p.add_argument("--out", default=None, help="output folder (accuracy.json, accuracy_tables.txt)")
+    add_overwrite(p)
     p.set_defaults(func=cmd_accuracy)

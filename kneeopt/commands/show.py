@@ -26,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--workspace", action="store_true", help="with --motion: the frames of every pose")
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
     p.add_argument("--zmq-url", help="an existing meshcat server's zmq URL (default: start one)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address the started server binds (default 127.0.0.1, this machine only; 0.0.0.0: every "
+                        "network interface)")
     p.add_argument("--no-wait", action="store_true", help="with the server: return at once instead of waiting")
     p.set_defaults(func=run)
 
@@ -39,6 +42,10 @@ def run(args) -> int:
     from ..motion import Motion
     from ..viz.viewer import Style, Viewer
 
+    if args.html is not None:
+        from ..io.files import check_output_file
+
+        check_output_file(args.html, "--html")
     mech = load_mechanism(args.urdf)
     motion = Motion.from_csv(args.motion) if args.motion else None
     target = Motion.from_csv(args.target) if args.target else None
@@ -63,11 +70,11 @@ def run(args) -> int:
               f"g = {c.g * 1e3:.3g} mm (seed 000 Eq. 2.20)")
     for note in viewer.notes:
         print(note)
-    if args.html:
+    if args.html is not None:
         path = viewer.save_html(args.html)
         print(f"wrote {path}")
         return 0
-    url = viewer.serve(zmq_url=args.zmq_url)
+    url = viewer.serve(zmq_url=args.zmq_url, host=args.host)
     print(f"meshcat: {url}")
     sys.stdout.flush()
     if not args.no_wait:

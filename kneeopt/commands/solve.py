@@ -6,6 +6,8 @@ import sys
 
 import numpy as np
 
+from . import add_overwrite, output_folder
+
 
 def register(sub) -> None:
     p = sub.add_parser("solve", help="solve a problem file (any registered kind)",
@@ -14,6 +16,7 @@ def register(sub) -> None:
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--out", default=None, help="output directory (default: out/<problem name>)")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    add_overwrite(p)
     p.set_defaults(func=run_solve)
 
     s = sub.add_parser("sensitivity", help="parameter sensitivity of an estimation problem (seed Eq. 2.21-2.22)",
@@ -25,6 +28,7 @@ def register(sub) -> None:
     s.add_argument("--against-nominal", action="store_true",
                    help="compare with the unperturbed mechanism's motion instead of the reference")
     s.add_argument("--out", required=True, help="output directory")
+    add_overwrite(s)
     s.set_defaults(func=run_sensitivity)
 
     c = sub.add_parser("centre", help="joint centre from the finite screw axes of a motion (seed Eq. 2.20)",
@@ -33,6 +37,7 @@ def register(sub) -> None:
     c.add_argument("motion", help="motion CSV (e.g. a kneeopt sweep.csv)")
     c.add_argument("--out", required=True, help="output directory")
     c.add_argument("--no-check", action="store_true", help="skip the NLP check")
+    add_overwrite(c)
     c.set_defaults(func=run_centre)
 
 
@@ -63,26 +68,31 @@ def run_solve(args) -> int:
     from ..nlp.registry import load_problem
 
     lp = load_problem(args.problem)
-    out = Path(args.out) if args.out else Path("out") / Path(args.problem).stem
+    folder = output_folder(args, "solve", args.out if args.out is not None else Path("out") / Path(args.problem).stem)
     progress, close = _progress(args.quiet)
     if not args.quiet:
         print(f"kneeopt solve: {lp.kind.name} problem {args.problem}", file=sys.stderr)
-    try:
-        report = lp.kind.run(lp.spec, out, progress)
-    finally:
-        if close:
-            close()
-    if report.success:
-        from ..viz.problem_figures import write_problem_figures
+    with folder as stage:
+        try:
+            report = lp.kind.run(lp.spec, stage, progress)
+        finally:
+            if close:
+                close()
+        if report.success:
+            from ..viz.problem_figures import write_problem_figures
 
-        report.files.extend(write_problem_figures(lp.kind.name, report.result, out))
+            report.files.extend(write_problem_figures(lp.kind.name, report.result, stage))
+        else:
+            folder.fail(f"the solve failed: {report.status}")
     if not args.quiet:
         for line in report.lines:
             print(line)
-        for f in report.files:
-            print(f"wrote {f}")
+        if report.success:
+            for f in report.files:
+                print(f"wrote {folder.final(f)}")
     if not report.success:
-        print(f"kneeopt solve: the solve failed: {report.status}", file=sys.stderr)
+        print(f"kneeopt solve: the solve failed: {report.status}; report in {folder.path / 'failed' / 'result.json'}, "
+              f"earlier files in {folder.path} unchanged", file=sys.stderr)
         return 1
     return 0
 
@@ -92,9 +102,12 @@ def run_sensitivity(args) -> int:
     from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
 
     spec = load_estimation(args.problem)
-    res = sensitivity_analysis(spec, delta_mm=args.delta_mm, against_nominal=args.against_nominal)
-    for f in write_sensitivity(res, args.out):
-        print(f"wrote {f}")
+    folder = output_folder(args, "sensitivity")
+    with folder as stage:
+        res = sensitivity_analysis(spec, delta_mm=args.delta_mm, against_nominal=args.against_nominal)
+        written = write_sensitivity(res, stage)
+    for f in written:
+        print(f"wrote {folder.final(f)}")
     for row in res.rows[:5]:
         print(f"{row.parameter:>8}: sigma {row.sigma_percent:.4g} %  {row.note}")
     print("singular values: " + ", ".join(f"{s:.3g}" for s in res.singular_values))
@@ -102,45 +115,45 @@ def run_sensitivity(args) -> int:
 
 
 def run_centre(args) -> int:
-    from pathlib import Path
-
     from ..io.files import atomic_write_json, atomic_write_text
     from ..kinematics.centre import joint_centre
     from ..motion import Motion
     from ..units import MM
 
     motion = Motion.from_csv(args.motion)
-    res = joint_centre(motion)
-    out = Path(args.out)
-    doc = {
-        "motion": str(args.motion),
-        "poses": len(motion),
-        "axes": int(res.axes_fixed.defined.sum()),
-        "closed_form_time_s": res.time_s,
-        "centre_fixed_mm": (res.fixed.point / MM).tolist(),
-        "g_fixed_mm": res.fixed.g / MM,
-        "fixed_frame": res.fixed_frame,
-        "centre_moving_mm": (res.moving.point / MM).tolist(),
-        "g_moving_mm": res.moving.g / MM,
-        "moving_frame": res.moving_frame,
-        "centre_fixed_mapped_to_moving_mm": (res.mapped / MM).tolist(),
-    }
-    if not args.no_check:
-        from ..nlp.centre import centre_nlp
+    folder = output_folder(args, "centre")
+    with folder as out:
+        res = joint_centre(motion)
+        doc = {
+            "motion": str(args.motion),
+            "poses": len(motion),
+            "axes": int(res.axes_fixed.defined.sum()),
+            "closed_form_time_s": res.time_s,
+            "centre_fixed_mm": (res.fixed.point / MM).tolist(),
+            "g_fixed_mm": res.fixed.g / MM,
+            "fixed_frame": res.fixed_frame,
+            "centre_moving_mm": (res.moving.point / MM).tolist(),
+            "g_moving_mm": res.moving.g / MM,
+            "moving_frame": res.moving_frame,
+            "centre_fixed_mapped_to_moving_mm": (res.mapped / MM).tolist(),
+        }
+        if not args.no_check:
+            from ..nlp.centre import centre_nlp
 
-        d = res.axes_fixed.defined
-        chk = centre_nlp(res.axes_fixed.points[d], res.axes_fixed.directions[d])
-        doc["nlp_check"] = {"status": chk.status, "centre_fixed_mm": (chk.point / MM).tolist(), "g_fixed_mm": chk.g / MM,
-                            "difference_mm": float(np.linalg.norm(chk.point - res.fixed.point) / MM),
-                            "time_s": chk.time_s, "iterations": chk.iterations}
-    lines = ["axis,pose_a,pose_b,angle_deg,slide_mm,dir_x,dir_y,dir_z,point_x_mm,point_y_mm,point_z_mm,distance_mm"]
-    ax = res.axes_fixed
-    for k in np.flatnonzero(ax.defined):
-        lines.append(",".join([str(k), str(ax.pairs[k, 0]), str(ax.pairs[k, 1]), f"{np.degrees(ax.angles[k]):.12g}",
-                               f"{ax.translations[k] / MM:.12g}"] + [f"{v:.12g}" for v in ax.directions[k]]
-                              + [f"{v / MM:.12g}" for v in ax.points[k]] + [f"{res.fixed.distances[k] / MM:.12g}"]))
-    files = [atomic_write_json(out / "centre.json", doc), atomic_write_text(out / "axes.csv", "\n".join(lines) + "\n")]
-    for f in files:
+            d = res.axes_fixed.defined
+            chk = centre_nlp(res.axes_fixed.points[d], res.axes_fixed.directions[d])
+            doc["nlp_check"] = {"status": chk.status, "centre_fixed_mm": (chk.point / MM).tolist(), "g_fixed_mm": chk.g / MM,
+                                "difference_mm": float(np.linalg.norm(chk.point - res.fixed.point) / MM),
+                                "time_s": chk.time_s, "iterations": chk.iterations}
+        lines = ["axis,pose_a,pose_b,angle_deg,slide_mm,dir_x,dir_y,dir_z,point_x_mm,point_y_mm,point_z_mm,distance_mm"]
+        ax = res.axes_fixed
+        for k in np.flatnonzero(ax.defined):
+            lines.append(",".join([str(k), str(ax.pairs[k, 0]), str(ax.pairs[k, 1]), f"{np.degrees(ax.angles[k]):.12g}",
+                                   f"{ax.translations[k] / MM:.12g}"] + [f"{v:.12g}" for v in ax.directions[k]]
+                                  + [f"{v / MM:.12g}" for v in ax.points[k]] + [f"{res.fixed.distances[k] / MM:.12g}"]))
+        atomic_write_json(out / "centre.json", doc)
+        atomic_write_text(out / "axes.csv", "\n".join(lines) + "\n")
+    for f in folder.files:
         print(f"wrote {f}")
     c, m = doc["centre_fixed_mm"], doc["centre_moving_mm"]
     print(f"centre in {res.fixed_frame}: ({c[0]:.6f}, {c[1]:.6f}, {c[2]:.6f}) mm, g = {doc['g_fixed_mm']:.3g} mm")

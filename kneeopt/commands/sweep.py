@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError, UnknownNameError
+from . import add_overwrite, output_folder
 
 
 def register(sub) -> None:
@@ -27,6 +28,7 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE",
                    help="hold a 1-DoF joint at VALUE [deg or mm] (repeatable)")
     p.add_argument("--no-figure", action="store_true", help="skip sweep.png")
+    add_overwrite(p)
     p.set_defaults(func=run)
 
 
@@ -70,6 +72,7 @@ def run(args) -> int:
     from ..model import load_mechanism
     from ..units import display_unit, from_display, to_display
 
+    folder = output_folder(args, "sweep")
     mech = load_mechanism(args.urdf)
     hold = parse_sets(args.set, mech)
     solver = ClosedLoopSolver(mech, args.driver, hold=hold)
@@ -98,11 +101,12 @@ def run(args) -> int:
         from ..viz.figures import plot_grood_suntay
 
         fig = plot_grood_suntay({mech.name: result.motion}, title=f"{mech.name}: passive motion along {args.driver}")
-    write_sweep(result, args.out, elapsed_s=elapsed, hold_display=hold_display)
-    if fig is not None:
-        from ..viz.figures import save
+    with folder as stage:
+        write_sweep(result, stage, elapsed_s=elapsed, hold_display=hold_display)
+        if fig is not None:
+            from ..viz.figures import save
 
-        save(fig, Path(args.out) / "sweep.png")
+            save(fig, Path(stage) / "sweep.png")
     iv = ", ".join(f"[{to_display(a, unit):.2f}, {to_display(b, unit):.2f}]" for a, b in result.intervals)
     print(f"{mech.name}: {int(result.feasible.sum())}/{len(values)} poses solved along {args.driver} "
           f"in {elapsed:.3f} s; feasible {args.driver} interval(s) {iv} {du}; "
@@ -111,5 +115,5 @@ def run(args) -> int:
     if bad.size:
         shown = ", ".join(f"{to_display(v, unit):g}" for v in bad[:10]) + (" ..." if bad.size > 10 else "")
         print(f"no real solution at {bad.size} value(s) of {args.driver} [{du}]: {shown}", file=sys.stderr)
-    print(f"wrote {args.out}/sweep.csv, sweep.json" + ("" if args.no_figure else ", sweep.png"))
+    print(f"wrote {folder.path}/sweep.csv, sweep.json" + ("" if args.no_figure else ", sweep.png"))
     return 0

@@ -1,13 +1,48 @@
-"""Atomic file output: a file is either complete or absent, never half-written."""
+"""File output: atomic files, strict JSON, and output folders that never lose a good run.
+
+A file is written atomically (complete or absent, never half-written). JSON is strict:
+NaN and infinities become ``null`` (JSON has no such numbers; ``json.dumps`` is called with
+``allow_nan=False``, so nothing non-finite can slip through).
+
+An output folder (``--out DIR``) is written as a transaction, :class:`OutputFolder`:
+
+- before any work, the folder is checked: ``''``, a file, an unwritable folder, a folder under
+  a file, and a non-empty folder kneeopt did not write (no ``kneeopt-manifest.json``) are
+  refused with one line naming the folder (the last unless ``overwrite``). Missing folders are
+  created, parents included, like ``mkdir -p``.
+- the run writes into a hidden staging folder inside DIR (same file system, so every move is
+  an atomic rename, and only DIR itself must be writable);
+- on success the staged files are moved in, the files the previous manifest listed and this
+  run did not write are removed (nothing else: a user's own files stay), and a new manifest
+  lists the files with their sizes and sha256;
+- on failure DIR's files are left exactly as they were; the run's report goes to
+  ``DIR/failed/result.json`` (``status``, ``reason``, ``command``) with whatever the run had
+  staged, for diagnosis; the next successful run removes ``failed/``;
+- on an interrupt (Ctrl-C) the staging folder is removed and nothing else changes.
+"""
 
 from __future__ import annotations
 
+import datetime as _dt
+import hashlib
 import json
+import math
 import os
+import shutil
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import OutputError
+
+#: the file listing what a run wrote into its output folder
+MANIFEST = "kneeopt-manifest.json"
+#: the folder inside an output folder that holds the report of the last failed run
+FAILED = "failed"
+_STAGING_PREFIX = ".kneeopt-staging-"
+_MANIFEST_FORMAT = "kneeopt-manifest/1"
 
 
 def _umask() -> int:
@@ -41,18 +76,46 @@ def atomic_write_text(path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _default(o):
+def _key(k):
+    if isinstance(k, np.generic):
+        k = k.item()
+    if isinstance(k, Path):
+        return str(k)
+    if isinstance(k, float) and not math.isfinite(k):
+        return str(k)
+    return k
+
+
+def strict_json_value(o):
+    """``o`` with numpy arrays and scalars as Python values, paths as text and every NaN or
+    infinity as ``None``; raises ``TypeError`` for anything JSON cannot hold."""
+    if o is None or isinstance(o, (bool, str)):
+        return o
+    if isinstance(o, int):
+        return o
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
     if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
+        return strict_json_value(o.tolist())
+    if isinstance(o, np.generic):
+        return strict_json_value(o.item())
     if isinstance(o, Path):
         return str(o)
+    if isinstance(o, dict):
+        return {_key(k): strict_json_value(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [strict_json_value(v) for v in o]
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def strict_json_text(obj) -> str:
+    """Strict JSON text of ``obj`` (NaN and infinities written as ``null``), indented, with a final newline."""
+    return json.dumps(strict_json_value(obj), indent=2, allow_nan=False) + "\n"
+
+
 def atomic_write_json(path, obj) -> Path:
-    return atomic_write_text(path, json.dumps(obj, indent=2, default=_default) + "\n")
+    """Write ``obj`` as strict JSON (:func:`strict_json_text`) atomically to ``path``."""
+    return atomic_write_text(path, strict_json_text(obj))
 
 
 def atomic_save_figure(fig, path, **kwargs) -> Path:
@@ -63,3 +126,341 @@ def atomic_save_figure(fig, path, **kwargs) -> Path:
     buf = _io.BytesIO()
     fig.savefig(buf, format=path.suffix.lstrip(".") or "png", **kwargs)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+# --------------------------------------------------------------------------- output folders
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _writable_dir(folder: Path) -> bool:
+    return os.access(folder, os.W_OK | os.X_OK)
+
+
+def _check_creatable(path: Path, what: str) -> None:
+    """``path`` does not exist: its first existing ancestor must be a writable folder."""
+    parent = path.parent
+    while not parent.exists():
+        if parent == parent.parent:
+            break
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"{what} {path}: cannot be created, {parent} is a file, not a folder")
+    if not _writable_dir(parent):
+        raise OutputError(f"{what} {path}: cannot be created, folder {parent} is not writable")
+
+
+def check_output_file(path, flag: str = "--out") -> Path:
+    """Check, without writing anything, that a single output file can be written at ``path``.
+
+    Refuses ``''``, an existing folder, and a path whose folder cannot be created or written;
+    missing folders are created when the file is written. Returns the path.
+    """
+    if path is None or str(path).strip() == "":
+        raise OutputError(f"{flag} is empty; give a file name")
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"{flag} {p}: is a folder; give a file name")
+    if p.parent.exists():
+        if not p.parent.is_dir():
+            raise OutputError(f"{flag} {p}: {p.parent} is a file, not a folder")
+        if not _writable_dir(p.parent):
+            raise OutputError(f"{flag} {p}: folder {p.parent} is not writable")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise OutputError(f"{flag} {p}: the file exists and is not writable")
+    else:
+        _check_creatable(p.parent, f"{flag} folder")
+    return p
+
+
+def _safe_relative(rel) -> str | None:
+    """A manifest entry as a relative POSIX path inside the folder, or None if it points elsewhere."""
+    if not isinstance(rel, str) or not rel:
+        return None
+    parts = Path(rel).parts
+    if Path(rel).is_absolute() or ".." in parts or not parts:
+        return None
+    return Path(rel).as_posix()
+
+
+def read_manifest(folder) -> dict | None:
+    """The manifest of an output folder (``kneeopt-manifest.json``), or None when there is none.
+
+    Raises :class:`OutputError` for a manifest that is not one of kneeopt's.
+    """
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise OutputError(f"{path}: not a readable kneeopt manifest ({exc}); remove it or use another folder") from None
+    if not isinstance(doc, dict) or doc.get("format") != _MANIFEST_FORMAT or not isinstance(doc.get("files"), list):
+        raise OutputError(f"{path}: not a kneeopt manifest (format '{_MANIFEST_FORMAT}' with a 'files' list); "
+                          f"remove it or use another folder")
+    files = {}
+    for entry in doc["files"]:
+        rel = _safe_relative(entry.get("path")) if isinstance(entry, dict) else None
+        if rel is not None:
+            files[rel] = entry
+    doc["files_by_path"] = files
+    return doc
+
+
+def _files_under(folder: Path) -> list[str]:
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() or p.is_symlink())
+
+
+def _file_entries(folder: Path, rels) -> list[dict]:
+    return [{"path": rel, "bytes": (folder / rel).stat().st_size, "sha256": _sha256(folder / rel)} for rel in rels]
+
+
+def _remove_listed(folder: Path, manifest: dict | None, keep=(), warn=None) -> None:
+    """Remove the files ``manifest`` lists (except ``keep``) whose content is still what kneeopt wrote,
+    then the folders this empties. A listed file changed since is kept (and named to ``warn``)."""
+    if manifest is None:
+        return
+    dirs = set()
+    for rel, entry in manifest["files_by_path"].items():
+        if rel in keep:
+            continue
+        p = folder / rel
+        if not p.is_file() or p.is_symlink():
+            continue
+        if entry.get("sha256") and _sha256(p) != entry["sha256"]:
+            if warn is not None:
+                warn(f"kept {p}: changed since kneeopt wrote it")
+            continue
+        p.unlink()
+        dirs.update(q for q in p.parents if q != folder and folder in q.parents)
+    for d in sorted(dirs, key=lambda q: len(q.parts), reverse=True):
+        try:
+            d.rmdir()
+        except OSError:
+            pass  # not empty: it holds something else
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+class OutputFolder:
+    """An output folder written as a transaction (see the module docstring).
+
+    >>> out = OutputFolder(args.out, "sweep", overwrite=args.overwrite)   # checks, writes nothing
+    >>> with out as stage:                     # stage: the folder to write into
+    ...     write_sweep(result, stage)
+    >>> out.final(stage / "sweep.csv")          # the committed path
+
+    Any exception inside the ``with`` block (and :meth:`fail`) leaves the folder's files as they
+    were and writes ``failed/result.json``; the exception propagates. ``KeyboardInterrupt``
+    only removes the staging folder.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder (``--out``).
+    command : str
+        The command that writes it (recorded in the manifest and in a failure report).
+    overwrite : bool
+        Allow a folder without a manifest that is not empty, and replacing files of the same
+        names that no manifest lists. Files are still never removed unless a manifest lists them.
+    flag : str
+        How the folder was given, for messages.
+    """
+
+    def __init__(self, path, command: str, *, overwrite: bool = False, flag: str = "--out", argv=None,
+                 warn=None):
+        if path is None or str(path).strip() == "":
+            raise OutputError(f"{flag} is empty; give a folder name (use '{flag} .' for the working folder)")
+        self.path = Path(path)
+        self.command = command
+        self.overwrite = overwrite
+        self.flag = flag
+        self.argv = list(sys.argv[1:] if argv is None else argv)
+        self.warn = warn if warn is not None else (lambda msg: print(f"kneeopt {command}: {msg}", file=sys.stderr))
+        self.stage: Path | None = None
+        self.files: list[Path] = []  # committed files (final paths)
+        self.failure: str | None = None
+        self.committed = False
+        self.check()
+
+    # ---- checks, before any work
+    def check(self) -> None:
+        """Refuse (:class:`OutputError`, one line naming the folder) a folder this run cannot write."""
+        p, flag = self.path, self.flag
+        if p.exists() or p.is_symlink():
+            if not p.is_dir():
+                raise OutputError(f"{flag} {p}: is a file, not a folder")
+            if not _writable_dir(p):
+                raise OutputError(f"{flag} {p}: folder is not writable")
+            self._previous = read_manifest(p)
+            if self._previous is None and not self.overwrite:
+                foreign = [e.name for e in sorted(p.iterdir()) if not self._ours(e)]
+                if foreign:
+                    shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+                    raise OutputError(f"{flag} {p}: folder is not empty and has no {MANIFEST} (it holds {shown}); "
+                                      f"kneeopt writes only into new or empty folders or its own, "
+                                      f"unless given --overwrite")
+        else:
+            _check_creatable(p, f"{flag} folder")
+            self._previous = None
+
+    @staticmethod
+    def _ours(entry: Path) -> bool:
+        if entry.name.startswith(_STAGING_PREFIX):
+            return True
+        return entry.name == FAILED and (entry / MANIFEST).is_file()
+
+    # ---- the transaction
+    def __enter__(self) -> Path:
+        existed = self.path.is_dir()
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self.stage = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=self.path))
+        except OSError as exc:
+            doing = "cannot write into the folder" if existed else "cannot create the folder"
+            raise OutputError(f"{self.flag} {self.path}: {doing} ({exc.strerror or exc})") from None
+        return self.stage
+
+    def fail(self, reason: str) -> None:
+        """Mark the run failed (without an exception): on exit the folder is left as it was."""
+        self.failure = reason
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        try:
+            if exc_type is not None and not issubclass(exc_type, Exception):
+                return False  # KeyboardInterrupt, SystemExit: only the staging folder goes (finally)
+            if exc is not None:
+                self._write_failure(self._reason(exc))
+                if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+                    name = getattr(exc, "filename", None)
+                    shown = self.final(name) if name else self.path
+                    raise OutputError(f"{self.flag} {self.path}: cannot write {shown} ({exc.strerror or exc})") from exc
+                return False
+            if self.failure is not None:
+                self._write_failure(self.failure)
+                return False
+            try:
+                self._commit()
+            except OutputError as err:
+                self._write_failure(str(err))
+                raise
+            except OSError as err:
+                self._write_failure(f"could not move the results in: {err}")
+                raise OutputError(f"{self.flag} {self.path}: could not move the results in ({err.strerror or err}); "
+                                  f"the run's files are in {self.path / FAILED}") from err
+            return False
+        finally:
+            if self.stage is not None:
+                shutil.rmtree(self.stage, ignore_errors=True)
+
+    def _reason(self, exc: BaseException) -> str:
+        from ..errors import KneeoptError
+
+        if isinstance(exc, KneeoptError):
+            return str(exc)
+        return f"{type(exc).__name__}: {exc}"
+
+    def final(self, path) -> Path:
+        """The path in the output folder of a path written into the staging folder (others unchanged)."""
+        p = Path(path)
+        if self.stage is not None:
+            try:
+                return self.path / p.relative_to(self.stage)
+            except ValueError:
+                pass
+        return p
+
+    def _commit(self) -> None:
+        out, stage, prev = self.path, self.stage, self._previous
+        new = _files_under(stage)
+        if MANIFEST in new or any(rel.split("/")[0] == FAILED for rel in new):
+            raise OutputError(f"{self.flag} {out}: a run may not write {MANIFEST} or {FAILED}/")
+        listed = set(prev["files_by_path"]) if prev else set()
+        for rel in new:
+            dest = out / rel
+            if dest.is_dir() and not dest.is_symlink():
+                raise OutputError(f"{self.flag} {out}: cannot replace folder {dest} by a file; "
+                                  f"the run's files are in {out / FAILED}")
+            if (dest.exists() or dest.is_symlink()) and rel not in listed and not self.overwrite:
+                raise OutputError(f"{self.flag} {out}: would replace {dest}, which no {MANIFEST} lists; "
+                                  f"the run's files are in {out / FAILED}; rerun with --overwrite to replace it")
+        entries = _file_entries(stage, new)
+        doc = {"format": _MANIFEST_FORMAT, "command": self.command, "argv": self.argv, "time": _now(),
+               "kneeopt_version": _version(), "status": "ok"}
+        # while files move, the manifest lists both sets, so no file kneeopt wrote is ever unlisted
+        old_entries = [e for r, e in (prev["files_by_path"].items() if prev else []) if r not in set(new)]
+        atomic_write_json(out / MANIFEST, {**doc, "status": "committing", "files": entries + old_entries})
+        for rel in new:
+            dest = out / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, dest)
+        _remove_listed(out, prev, keep=set(new), warn=self.warn)
+        self._clear_failed()
+        atomic_write_json(out / MANIFEST, {**doc, "files": entries})
+        self.files = [out / rel for rel in new]
+        self.committed = True
+
+    def _clear_failed(self) -> None:
+        failed = self.path / FAILED
+        if not failed.is_dir():
+            return
+        try:
+            man = read_manifest(failed)
+        except OutputError:
+            return  # not ours in a form we know: leave it
+        if man is None:
+            return
+        _remove_listed(failed, man, warn=self.warn)
+        (failed / MANIFEST).unlink(missing_ok=True)
+        try:
+            failed.rmdir()
+        except OSError:
+            pass
+
+    def _write_failure(self, reason: str) -> None:
+        """``failed/result.json`` and what the run staged, in ``failed/`` (replacing an earlier failure's files)."""
+        failed = self.path / FAILED
+        try:
+            self._clear_failed()
+            failed.mkdir(parents=True, exist_ok=True)
+            report = {"status": "failed", "reason": reason, "command": self.command, "argv": self.argv,
+                      "time": _now(), "kneeopt_version": _version(), "out": str(self.path)}
+            kept = []
+            if self.stage is not None and self.stage.is_dir():
+                staged_result = self.stage / "result.json"
+                if staged_result.is_file():
+                    try:
+                        report["run_result"] = json.loads(staged_result.read_text(encoding="utf-8"))
+                    except ValueError:
+                        pass
+                    staged_result.unlink()
+                for rel in _files_under(self.stage):
+                    dest = failed / rel
+                    if rel == MANIFEST:
+                        continue
+                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(self.stage / rel, dest)
+                    kept.append(rel)
+            report["kept_files"] = kept
+            atomic_write_json(failed / "result.json", report)
+            entries = _file_entries(failed, kept + ["result.json"])
+            atomic_write_json(failed / MANIFEST, {"format": _MANIFEST_FORMAT, "command": self.command,
+                                                  "argv": self.argv, "time": report["time"],
+                                                  "kneeopt_version": report["kneeopt_version"], "status": "failed",
+                                                  "files": entries})
+        except OSError as exc:
+            self.warn(f"could not write the failure report into {failed} ({exc.strerror or exc})")

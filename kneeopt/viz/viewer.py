@@ -638,20 +638,65 @@ class Viewer:
 
         return atomic_write_text(path, self.static_html())
 
-    def serve(self, zmq_url: str | None = None, open_browser: bool = False) -> str:
-        """Send the scene to a meshcat server (started here when ``zmq_url`` is None); returns the web URL."""
+    def serve(self, zmq_url: str | None = None, open_browser: bool = False, host: str = "127.0.0.1") -> str:
+        """Send the scene to a meshcat server (started here when ``zmq_url`` is None, bound to
+        ``host`` only, by default this machine); returns the web URL."""
         import contextlib
 
         import meshcat
 
         scene = self._final_scene()
+        proc = None
+        if zmq_url is None:
+            proc, zmq_url = _start_meshcat_server(host)
         with contextlib.redirect_stdout(io.StringIO()):
             self.visualizer = meshcat.Visualizer(zmq_url=zmq_url)
+        if proc is not None:
+            self.visualizer.window.server_proc = proc  # the window's server, as when meshcat starts it
         self.visualizer["/"].delete()
         scene.replay(self.visualizer.window)
         if open_browser:  # pragma: no cover - needs a desktop
             self.visualizer.open()
         return self.visualizer.url()
+
+
+def _start_meshcat_server(host: str, timeout_s: float = 30.0):
+    """Start :mod:`kneeopt.viz.meshcat_server` bound to ``host``; returns (process, zmq URL).
+
+    The process is killed when Python exits."""
+    import atexit
+    import subprocess
+    import sys
+    import tempfile
+    import time
+
+    from ..errors import KneeoptError
+
+    err = tempfile.TemporaryFile()
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "kneeopt.viz.meshcat_server", "--host", host],
+                            stdout=subprocess.PIPE, stderr=err, start_new_session=True)
+
+    def stop():
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+    atexit.register(stop)
+    deadline = time.monotonic() + timeout_s
+    zmq_url = None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline().decode("utf-8", "replace").strip()
+        if line.startswith("zmq_url="):
+            zmq_url = line[len("zmq_url="):]
+        elif line.startswith("web_url="):
+            return proc, zmq_url
+        elif not line and proc.poll() is not None:
+            break
+    stop()
+    err.seek(0)
+    tail = err.read().decode("utf-8", "replace").strip().splitlines()
+    raise KneeoptError(f"the meshcat server on {host} did not start"
+                       + (f": {tail[-1]}" if tail else f" within {timeout_s:g} s"))
 
 
 def _urdf_visuals(mech: Mechanism, notes: list) -> dict:
