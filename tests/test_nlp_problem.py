@@ -184,9 +184,10 @@ def test_ipopt_failure_exits_1_without_fit_files(tmp_path, capsys):
     f = _write(tmp_path, _problem(maxiter=1))
     out = tmp_path / "out"
     assert main(["solve", str(f), "--out", str(out), "--quiet"]) == 1
-    r = json.loads((out / "result.json").read_text())
+    r = json.loads((out / "failed" / "result.json").read_text())["run_result"]
     assert r["status"] != "solved" and "maximum iterations" in r["status"]
-    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["failed"]
+    assert sorted(p.name for p in (out / "failed").iterdir()) == ["kneeopt-manifest.json", "result.json"]
     assert "the solve failed" in capsys.readouterr().err
 
 

@@ -277,8 +277,9 @@ def test_strict_json(tmp_path):
 
 
 def test_progress_bar_ends_before_the_error_line(monkeypatch, capsys):
-    import kneeopt.commands.sweep as sweep_cmd
     from tqdm import tqdm
+
+    import kneeopt.commands.sweep as sweep_cmd
 
     def run(args):
         bar = tqdm(total=10, desc="sweep", file=sys.stderr)
