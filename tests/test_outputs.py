@@ -336,3 +336,18 @@ def test_served_viewer_listens_on_localhost_only():
         proc = v.visualizer.window.server_proc
         proc.kill()
         proc.wait(timeout=10)
+
+
+def test_write_error_inside_the_run_is_one_line_naming_the_file(tmp_path):
+    import errno
+
+    out = tmp_path / "o"
+    with OutputFolder(out, "test") as stage:
+        (stage / "a.txt").write_text("a")
+    good = checksums(out)
+    with pytest.raises(OutputError, match=r"cannot write .*o/big\.bin \(No space left on device\)"):
+        with OutputFolder(out, "test") as stage:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(stage / "big.bin"))
+    assert checksums(out) == good
+    assert "No space left" in json.loads((out / FAILED / "result.json").read_text())["reason"]
+    assert no_staging(out)
