@@ -7,6 +7,7 @@ from .errors import (
     InfeasiblePoseError,
     KneeoptError,
     ModelError,
+    OutputError,
     SolverError,
     UnknownNameError,
 )
@@ -21,6 +22,7 @@ __all__ = [
     "KneeoptError",
     "ModelError",
     "Motion",
+    "OutputError",
     "SolverError",
     "UnknownNameError",
     "__version__",

@@ -109,7 +109,10 @@ def test_driver_errors(tmp_path, capsys, args, message):
     code = main(["sweep", str(SPHERICAL_URDF), *args, "--step", "1", "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 1 and message in err
-    assert not out.exists()
+    if "no real solution" in message:  # the run failed: its report in failed/, nothing else
+        assert sorted(p.name for p in out.iterdir()) == ["failed"]
+    else:  # refused before any work: nothing written
+        assert not out.exists()
 
 
 def test_console_entry_point_exits_1_on_error(tmp_path):

@@ -351,3 +351,15 @@ def test_write_error_inside_the_run_is_one_line_naming_the_file(tmp_path):
     assert checksums(out) == good
     assert "No space left" in json.loads((out / FAILED / "result.json").read_text())["reason"]
     assert no_staging(out)
+
+
+def test_sweep_without_any_solution_keeps_the_folder_and_reports(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(SWEEP + ["--out", str(out)]) == 0
+    good = checksums(out)
+    rc, err = run_err(capsys, ["sweep", str(URDF), "--driver", "delta", "--start", "100", "--stop", "120",
+                               "--step", "10", "--out", str(out)])
+    assert rc == 1
+    assert_one_line(err, "no real solution")
+    assert checksums(out) == good
+    assert "no real solution" in json.loads((out / FAILED / "result.json").read_text())["reason"]

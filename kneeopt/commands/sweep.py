@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError, UnknownNameError
+from ..errors import DataError, KneeoptError, UnknownNameError
 from . import add_overwrite, output_folder
 
 
@@ -89,6 +89,9 @@ def run(args) -> int:
     try:
         result = sweep(mech, args.driver, values, hold=hold, solver=solver,
                        progress=None if bar is None else bar.update)
+    except KneeoptError as exc:
+        folder.report_failure(str(exc))
+        raise
     finally:
         if bar is not None:
             bar.close()

@@ -339,6 +339,15 @@ class OutputFolder:
         """Mark the run failed (without an exception): on exit the folder is left as it was."""
         self.failure = reason
 
+    def report_failure(self, reason: str) -> None:
+        """Write ``failed/result.json`` for a run that failed before its ``with`` block (files untouched)."""
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            self.warn(f"could not write the failure report into {self.path} ({exc.strerror or exc})")
+            return
+        self._write_failure(reason)
+
     def __exit__(self, exc_type, exc, tb) -> bool:
         try:
             if exc_type is not None and not issubclass(exc_type, Exception):
