@@ -9,6 +9,7 @@ from .errors import (
     InfeasiblePoseError,
     KneeoptError,
     ModelError,
+    OutputError,
     SolverError,
     UnknownNameError,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "KneeoptError",
     "ModelError",
     "Motion",
+    "OutputError",
     "SolverError",
     "UnknownNameError",
     "__version__",

@@ -74,3 +74,7 @@ class KneeoptWarning(UserWarning):
 
 class AnatomyWarning(KneeoptWarning):
     """A mechanism file does not name its bones: the message says the convention assumed."""
+
+
+class OutputError(KneeoptError):
+    """An output folder or file that cannot be written, or would lose files kneeopt did not write."""
