@@ -57,7 +57,9 @@ def test_every_row_is_closed_and_infeasible_values_are_reported(tmp_path, capsys
     assert drv.min() == pytest.approx(49.0) and drv.max() == pytest.approx(81.0)
     summary = json.loads((out / "sweep.json").read_text())
     assert len(summary["infeasible_values_deg"]) == 101 - len(rows)
-    assert "no real solution at" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "18 value(s) past the fold at 48.51 deg" in err and "18 value(s) past the fold at 81.01 deg" in err
+    assert "no real solution at" not in err  # every value without a row is past a fold, none unsolved inside
     assert not (out / "sweep.png").exists()
 
 
