@@ -27,6 +27,8 @@ from .kinematics.spatial import grood_suntay_array, grood_suntay_matrix
 from .units import DEG, MM
 
 R_COLUMNS = [f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)]
+#: largest |R^T R - I| accepted for a rotation (a motion CSV writes 17 digits)
+ORTHONORMAL_TOL = 1e-6
 GS_COLUMNS = ["alpha_deg", "beta_deg", "gamma_deg", "px_mm", "py_mm", "pz_mm"]
 
 
@@ -65,9 +67,14 @@ class Motion:
             raise DataError(f"motion pose {int(np.flatnonzero(bad)[0])} is not finite (NaN or inf)")
         RtR = np.einsum("nji,njk->nik", poses[:, :3, :3], poses[:, :3, :3])
         err = np.abs(RtR - np.eye(3)).max(axis=(1, 2)) if len(poses) else np.zeros(0)
-        if (err > 1e-6).any():
+        if (err > ORTHONORMAL_TOL).any():
             i = int(np.argmax(err))
             raise DataError(f"motion pose {i} has a rotation that is not orthonormal (error {err[i]:.2e})")
+        if len(poses):
+            det = np.linalg.det(poses[:, :3, :3])
+            if (det < 0).any():
+                raise DataError(f"motion pose {int(np.flatnonzero(det < 0)[0])} has a reflection (determinant -1), "
+                                f"not a rotation")
         object.__setattr__(self, "poses", poses)
         for name in ("driver", "time"):
             v = getattr(self, name)
@@ -108,6 +115,8 @@ class Motion:
 
     def subset(self, index) -> Motion:
         idx = np.asarray(index)
+        if idx.size == 0:
+            idx = idx.astype(int)
         return Motion(
             self.poses[idx],
             None if self.driver is None else self.driver[idx],
@@ -170,11 +179,10 @@ class Motion:
     @classmethod
     def from_csv(cls, path) -> Motion:
         """Read a motion CSV; errors name the file, the row and the column."""
+        from .io.tables import read_text
+
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise DataError(f"{path}: cannot read motion file ({exc.strerror})") from None
+        text = read_text(path, "motion file (CSV)")
         meta: dict[str, str] = {}
         lines = []
         for line in text.splitlines():
@@ -194,6 +202,7 @@ class Motion:
             raise DataError(f"{path}: no data rows")
         col = {h: i for i, h in enumerate(header)}
         have_r = all(c in col for c in R_COLUMNS)
+        have_angles = [c for c in GS_COLUMNS[:3] if c in col] if have_r else []
         need = ["px_mm", "py_mm", "pz_mm"] + ([] if have_r else ["alpha_deg", "beta_deg", "gamma_deg"])
         missing = [c for c in need if c not in col]
         if missing:
@@ -223,6 +232,15 @@ class Motion:
             p = [number(r, c, lineno) * MM for c in ("px_mm", "py_mm", "pz_mm")]
             if have_r:
                 R = np.array([number(r, c, lineno) for c in R_COLUMNS]).reshape(3, 3)
+                err = float(np.abs(R.T @ R - np.eye(3)).max())
+                if err > ORTHONORMAL_TOL:
+                    raise DataError(f"{path}: row {lineno}: columns r11..r33 are not a rotation matrix "
+                                    f"(R^T R differs from I by {err:.3g}; at most {ORTHONORMAL_TOL:g})")
+                if np.linalg.det(R) < 0:
+                    raise DataError(f"{path}: row {lineno}: columns r11..r33 are a reflection (determinant -1), "
+                                    f"not a rotation")
+                for c in have_angles:
+                    number(r, c, lineno)  # NaN or text in a redundant angle column is an error too
             else:
                 a, b, g = (number(r, c, lineno) * DEG for c in ("alpha_deg", "beta_deg", "gamma_deg"))
                 R = grood_suntay_matrix(a, b, g)
@@ -233,10 +251,49 @@ class Motion:
             if time is not None:
                 time[i] = number(r, "time_s", lineno)
         try:
-            return cls(
+            motion = cls(
                 poses, driver, meta.get("driver"), None if dname is None else ("rad" if dname == "driver_deg" else "m"),
                 meta.get("fixed_frame", "fixed"), meta.get("moving_frame", "moving"), time,
                 {"source": str(path)},
             )
         except DataError as exc:
             raise DataError(f"{path}: {exc}") from None
+        if have_angles:
+            _check_angle_columns(path, motion, body, col, have_angles)
+        return motion
+
+
+def _written_tolerance_deg(text: str) -> float:
+    """Half a unit in the last digit written in ``text`` (an angle in degrees), at least 1e-9 deg."""
+    from decimal import Decimal, InvalidOperation
+
+    try:
+        exponent = Decimal(text.strip()).as_tuple().exponent
+    except InvalidOperation:  # pragma: no cover - the cell was read as a number already
+        return 1e-9
+    if not isinstance(exponent, int):  # pragma: no cover - nan/inf are refused before
+        return 1e-9
+    return max(0.5 * 10.0**exponent, 1e-9)
+
+
+def _check_angle_columns(path, motion: Motion, body, col, names) -> None:
+    """Angle columns written next to r11..r33 must be the rotation's Grood-Suntay angles.
+
+    They are compared with :meth:`Motion.grood_suntay` (the function the writer uses to produce
+    them), within half a unit of the last digit written in each cell (plus 1e-9 deg).
+    """
+    gs = motion.grood_suntay()[:, :3] / DEG
+    for k, name in enumerate(GS_COLUMNS[:3]):
+        if name not in names:
+            continue
+        j = col[name]
+        for i, r in enumerate(body):
+            written = float(r[j])
+            diff = (written - gs[i, k] + 180.0) % 360.0 - 180.0
+            tol = _written_tolerance_deg(r[j]) + 1e-9
+            if abs(diff) > tol:
+                raise DataError(
+                    f"{path}: row {i + 2}, column {name}: {written:.9g} deg disagrees with the rotation in r11..r33 "
+                    f"({gs[i, k]:.9g} deg, difference {diff:.3g} deg); the angle columns must be the rotation's "
+                    f"Grood-Suntay angles, or be left out"
+                )

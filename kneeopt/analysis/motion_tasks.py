@@ -230,8 +230,8 @@ def _axis_spec(internal_axis) -> np.ndarray | None:
         except ValueError:
             raise DataError(f"internal axis '{internal_axis}' must be x, -y, ... or three numbers 'ax,ay,az'") from None
     v = np.asarray(internal_axis, float).reshape(-1)
-    if v.shape != (3,) or np.linalg.norm(v) == 0:
-        raise DataError("internal axis must be a non-zero 3-vector")
+    if v.shape != (3,) or not np.isfinite(v).all() or np.linalg.norm(v) == 0:
+        raise DataError(f"internal axis {internal_axis!r} must be a non-zero finite 3-vector (x, -y, ... or 'ax,ay,az')")
     return v / np.linalg.norm(v)
 
 

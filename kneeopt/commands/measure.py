@@ -12,6 +12,18 @@ from ..units import MM
 BOARD_HELP = "chess:COLSxROWS:SQUARE (inner corners) or charuco:COLSxROWS:SQUARE:MARKER[:DICT[:FIRST_ID]] (squares)"
 
 
+def _positive(name: str, value, *, allow_zero: bool = False, unit: str = "") -> None:
+    """Refuse an option that is not a finite number above 0 (or at least 0)."""
+    import math
+
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        what = "a finite number >= 0" if allow_zero else "a positive finite number"
+        raise DataError(f"{name} must be {what}{' [' + unit + ']' if unit else ''}, got {value:g}")
+
+
 def _board(text: str):
     from ..measure.boards import Board
 
@@ -24,6 +36,9 @@ def cmd_calibrate(args) -> int:
     from ..measure.images import expand_images
     from ..viz.measure_figures import calibration_errors
 
+    if args.subpix_window is not None and args.subpix_window < 1:
+        raise DataError(f"--subpix-window must be at least 1 px, got {args.subpix_window}")
+    _positive("--square-mm", args.square_mm, unit="mm")
     if args.board is None:
         raise DataError("--board is required, e.g. --board 9x6 --square-mm 25, or --board charuco:7x5:20mm:15mm")
     spec = args.board
@@ -56,6 +71,7 @@ def cmd_track(args) -> int:
     from ..measure.tracking import track
     from ..viz.measure_figures import tracking_errors
 
+    _positive("--fps", args.fps, unit="Hz")
     camera = Camera.from_json(args.camera)
     thigh, shank = _board(args.thigh), _board(args.shank)
     images = expand_images(args.images)
@@ -89,12 +105,30 @@ def cmd_track(args) -> int:
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis import analyze
+    import math
+
+    from ..errors import DataError as _DataError
     from ..motion import Motion
+
+    _positive("--radius-mm", args.radius_mm, unit="mm")
+    if not all(math.isfinite(v) for v in args.phases):
+        raise DataError(f"--phases must be two finite angles in deg, got {args.phases[0]:g} {args.phases[1]:g}")
+    if args.step < 1:
+        raise DataError(f"--step must be at least 1 pose, got {args.step}")
+    motion = Motion.from_csv(args.motion)
+    if args.task == "mt3" and args.step >= len(motion):
+        raise DataError(f"--step {args.step} needs more than {args.step} poses; {args.motion} has {len(motion)}")
+    task = args.task
+    try:
+        return _analyze(args, motion, task)
+    except _DataError as exc:
+        raise _DataError(f"{args.motion}: {exc}") from None
+
+
+def _analyze(args, motion, task) -> int:
+    from ..analysis import analyze
     from ..viz import measure_figures as figs
 
-    motion = Motion.from_csv(args.motion)
-    task = args.task
     if task == "mt1":
         res = analyze(motion, "mt1", extension=args.extension or "last", phase_limits_deg=tuple(args.phases),
                       radius=None if args.radius_mm is None else args.radius_mm * MM)
@@ -123,8 +157,23 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+#: the largest ``--operators`` times ``--repeats`` of ``kneeopt accuracy`` (each run renders and measures 40 images)
+MAX_ACCURACY_RUNS = 1000
+
+
 def cmd_accuracy(args) -> int:
     from ..measure.accuracy import accuracy_study
+
+    for name, v in (("--operators", args.operators), ("--repeats", args.repeats)):
+        if v < 2:
+            raise DataError(f"{name} must be at least 2 (ISO 5725 precision needs two or more {name[2:]}), got {v}")
+    if args.operators * args.repeats > MAX_ACCURACY_RUNS:
+        raise DataError(f"--operators {args.operators} x --repeats {args.repeats} is more than {MAX_ACCURACY_RUNS} runs")
+    _positive("--noise", args.noise, allow_zero=True, unit="gray levels")
+    _positive("--blur-px", args.blur_px, allow_zero=True, unit="px")
+    _positive("--distance-mm", args.distance_mm, unit="mm")
+    if args.seed < 0:
+        raise DataError(f"--seed must be a whole number >= 0, got {args.seed}")
 
     st = accuracy_study(operators=args.operators, repeats=args.repeats, noise=args.noise, blur_px=args.blur_px,
                         distance=args.distance_mm * MM, seed=args.seed)

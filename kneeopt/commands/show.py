@@ -44,8 +44,8 @@ def run(args) -> int:
     target = Motion.from_csv(args.target) if args.target else None
     if motion is None and (args.screw_axes or args.paths or args.workspace or target is not None):
         raise DataError("--screw-axes, --paths, --workspace and --target need --motion FILE")
-    if not args.fps > 0:
-        raise DataError(f"--fps must be positive, got {args.fps:g}")
+    if not (args.fps > 0 and args.fps < float("inf")):
+        raise DataError(f"--fps must be a positive finite number of frames per second, got {args.fps:g}")
     viewer = Viewer(mech, motion=motion, target=target, solve=not args.no_solve, style=replace(Style(), fps=args.fps))
     if args.paths:
         viewer.add_points_paths()

@@ -87,10 +87,17 @@ def run_solve(args) -> int:
     return 0
 
 
+#: the largest ``--delta-mm`` of ``kneeopt sensitivity``: beyond it no knee keeps a real solution
+MAX_DELTA_MM = 100.0
+
+
 def run_sensitivity(args) -> int:
+    from ..errors import DataError
     from ..nlp.estimation import load_estimation
     from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
 
+    if not (np.isfinite(args.delta_mm) and 0 < args.delta_mm <= MAX_DELTA_MM):
+        raise DataError(f"--delta-mm must be a perturbation in (0, {MAX_DELTA_MM:g}] mm, got {args.delta_mm:g}")
     spec = load_estimation(args.problem)
     res = sensitivity_analysis(spec, delta_mm=args.delta_mm, against_nominal=args.against_nominal)
     for f in write_sensitivity(res, args.out):
@@ -104,13 +111,17 @@ def run_sensitivity(args) -> int:
 def run_centre(args) -> int:
     from pathlib import Path
 
+    from ..errors import DataError
     from ..io.files import atomic_write_json, atomic_write_text
     from ..kinematics.centre import joint_centre
     from ..motion import Motion
     from ..units import MM
 
     motion = Motion.from_csv(args.motion)
-    res = joint_centre(motion)
+    try:
+        res = joint_centre(motion)
+    except DataError as exc:
+        raise DataError(f"{args.motion}: {exc}") from None
     out = Path(args.out)
     doc = {
         "motion": str(args.motion),

@@ -26,26 +26,44 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE",
                    help="hold a 1-DoF joint at VALUE [deg or mm] (repeatable)")
+    p.add_argument("--max-poses", type=int, default=MAX_POSES, metavar="N",
+                   help=f"refuse a sweep of more than N poses (default {MAX_POSES:,})")
     p.add_argument("--no-figure", action="store_true", help="skip sweep.png")
     p.set_defaults(func=run)
 
 
-def driver_values(start: float, stop: float, step: float) -> np.ndarray:
-    """Values from ``start`` to ``stop`` inclusive in steps of ``step`` (> 0), either direction."""
+#: the largest sweep ``kneeopt sweep`` runs unless ``--max-poses`` allows more
+MAX_POSES = 1_000_000
+
+
+def driver_values(start: float, stop: float, step: float, max_poses: int = MAX_POSES) -> np.ndarray:
+    """Values from ``start`` to ``stop`` inclusive in steps of ``step`` (> 0), either direction,
+    at most ``max_poses`` of them (counted before anything is allocated)."""
     for name, v in (("--start", start), ("--stop", stop), ("--step", step)):
         if not np.isfinite(v):
             raise DataError(f"{name} must be a finite number, got {v}")
     if step <= 0:
         raise DataError(f"--step must be positive, got {step:g}")
-    n = int(np.floor(abs(stop - start) / step + 1e-9))
+    if max_poses < 1:
+        raise DataError(f"--max-poses must be at least 1, got {max_poses}")
+    count = abs(stop - start) / step + 1e-9
+    if not count < max_poses:  # also catches an overflow to inf
+        raise DataError(f"--start {start:g} --stop {stop:g} --step {step:g} is a sweep of {count + 1:.4g} poses, more "
+                        f"than --max-poses {max_poses:,}; use a larger --step or raise --max-poses")
+    n = int(np.floor(count))
     direction = 1.0 if stop >= start else -1.0
     return start + direction * step * np.arange(n + 1)
 
 
-def parse_sets(items, mech) -> dict[str, float]:
-    """``NAME=VALUE`` pairs -> {joint: SI value} (degrees for rotations, mm for prismatic joints)."""
-    from ..units import from_display
+def parse_sets(items, mech, driver: str | None = None) -> dict[str, float]:
+    """``NAME=VALUE`` pairs -> {joint: SI value} (degrees for rotations, mm for prismatic joints).
 
+    Refused: the driver itself, a joint given twice, a value that is not finite or outside the
+    joint's ``<limit>``.
+    """
+    from ..units import display_unit, from_display, to_display
+
+    joints = {j.name: j for j in mech.joints}
     out = {}
     for item in items:
         if "=" not in item:
@@ -55,11 +73,27 @@ def parse_sets(items, mech) -> dict[str, float]:
         js = mech.pinocchio.joints.get(name)
         if js is None or js.nq != 1:
             raise UnknownNameError("joint for --set", name, [n for n, s in mech.pinocchio.joints.items() if s.nq == 1])
+        if name == driver:
+            raise DataError(f"--set {name}: '{name}' is the driver; its values come from --start, --stop and --step")
+        if name in out:
+            raise DataError(f"--set {name} is given twice")
         try:
             value = float(raw)
         except ValueError:
             raise DataError(f"--set {name}: '{raw}' is not a number") from None
-        out[name] = from_display(value, "m" if js.type == "prismatic" else "rad")
+        unit = "m" if js.type == "prismatic" else "rad"
+        du = display_unit(unit)
+        if not np.isfinite(value):
+            raise DataError(f"--set {name}: {raw.strip()} is not a finite number [{du}]")
+        si = from_display(value, unit)
+        j = joints.get(name)
+        lo = None if j is None else j.lower
+        hi = None if j is None else j.upper
+        if (lo is not None and si < lo - 1e-12) or (hi is not None and si > hi + 1e-12):
+            shown = (f"[{'-inf' if lo is None else f'{to_display(lo, unit):g}'}, "
+                     f"{'inf' if hi is None else f'{to_display(hi, unit):g}'}] {du}")
+            raise DataError(f"--set {name}={value:g} {du} is outside the joint's limit {shown}")
+        out[name] = si
     return out
 
 
@@ -71,10 +105,11 @@ def run(args) -> int:
     from ..units import display_unit, from_display, to_display
 
     mech = load_mechanism(args.urdf)
-    hold = parse_sets(args.set, mech)
+    display_values = driver_values(args.start, args.stop, args.step, args.max_poses)
+    hold = parse_sets(args.set, mech, args.driver)
     solver = ClosedLoopSolver(mech, args.driver, hold=hold)
     unit = solver.driver.unit
-    values = np.array([from_display(v, unit) for v in driver_values(args.start, args.stop, args.step)])
+    values = np.array([from_display(v, unit) for v in display_values])
     for v in values:
         solver.driver.check(v)
     bar = None

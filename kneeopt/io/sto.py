@@ -15,10 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError, UnknownNameError
+from ..errors import DataError
 from ..motion import Motion
 
 _SUFFIXES = [f"_T{i}{j}" for i in range(1, 5) for j in range(1, 5)]
+#: largest |R^T R - I| of a body transform's rotation (OpenSim writes about 16 digits)
+RIGID_TOL = 1e-6
+#: largest femur-tibia translation [m] :func:`read_sto_motion` accepts by default: a knee's bones are
+#: centimetres apart, and millimetres read as metres put them metres apart
+MAX_KNEE_TRANSLATION_M = 0.5
 
 
 class StoHeaderWarning(UserWarning):
@@ -59,14 +64,37 @@ class StoTable:
     def transforms(self, body: str) -> np.ndarray:
         """(n, 4, 4) ground-from-body transforms ``T_ground_body`` [m] of one body."""
         if body not in self.bodies:
-            raise UnknownNameError("body", body, self.bodies)
+            partial = [c for c in self.columns if c.startswith(body + "_T")]
+            if partial:
+                missing = [body + s for s in _SUFFIXES if body + s not in self.columns]
+                raise DataError(f"{self.source}: body '{body}' lacks transform column(s) {', '.join(missing)}; "
+                                f"a body needs {body}_T11 ... {body}_T44")
+            shown = ", ".join(self.bodies) or "(none)"
+            raise DataError(f"{self.source}: no body '{body}' (16 columns {body}_T11 ... {body}_T44); bodies: {shown}")
         idx = [self.columns.index(body + s) for s in _SUFFIXES]
         T = self.data[:, idx].reshape(-1, 4, 4)
         bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
         if (bottom > 1e-9).any():
             i = int(np.argmax(bottom))
-            raise DataError(f"{self.source}: frame {i}: body '{body}' row 4 of the transform is not [0 0 0 1]")
+            raise DataError(f"{self.source}: line {self._line(i)}: body '{body}' row 4 of the transform "
+                            f"({body}_T41 ... {body}_T44) is not [0 0 0 1]")
+        R = T[:, :3, :3]
+        err = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+        if (err > RIGID_TOL).any():
+            i = int(np.argmax(err))
+            raise DataError(f"{self.source}: line {self._line(i)}: body '{body}' transform is not rigid: its "
+                            f"rotation ({body}_T11 ... {body}_T33) has R^T R differing from I by {err[i]:.3g} "
+                            f"(at most {RIGID_TOL:g})")
+        det = np.linalg.det(R)
+        if (det < 0).any():
+            i = int(np.flatnonzero(det < 0)[0])
+            raise DataError(f"{self.source}: line {self._line(i)}: body '{body}' transform is not rigid: its "
+                            f"rotation is a reflection (determinant {det[i]:.3g})")
         return T
+
+    def _line(self, frame: int) -> int | str:
+        lines = self.meta.get("lines")
+        return lines[frame] if lines else f"of frame {frame}"
 
 
 def read_sto(path) -> StoTable:
@@ -83,11 +111,10 @@ def read_sto(path) -> StoTable:
     StoHeaderWarning
         When ``nRows`` or ``nColumns`` in the header disagree with the table; the table wins.
     """
+    from .tables import read_text
+
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read .sto file ({exc.strerror})") from None
+    lines = read_text(path, "OpenSim .sto file").splitlines()
     header: dict[str, str] = {}
     end = None
     for k, line in enumerate(lines):
@@ -105,7 +132,9 @@ def read_sto(path) -> StoTable:
         raise DataError(f"{path}: no column names after 'endheader'")
     columns = [c.strip() for c in body[0][1].split("\t")]
     rows = []
+    linenos = []
     for lineno, ln in body[1:]:
+        linenos.append(lineno)
         parts = ln.split("\t")
         if len(parts) != len(columns):
             raise DataError(f"{path}: line {lineno}: {len(parts)} values for {len(columns)} columns")
@@ -130,7 +159,7 @@ def read_sto(path) -> StoTable:
             if said != actual:
                 warnings.warn(f"{path}: header says {key}={header[key]} but the table has {actual}; "
                               f"using the {actual} present", StoHeaderWarning, stacklevel=2)
-    return StoTable(header, columns, data, str(path))
+    return StoTable(header, columns, data, str(path), {"lines": linenos})
 
 
 def _is_number(x: str) -> bool:
@@ -142,17 +171,28 @@ def _is_number(x: str) -> bool:
 
 
 def read_sto_motion(path, fixed_body: str, moving_body: str, *, fixed_frame: str | None = None,
-                    moving_frame: str | None = None) -> Motion:
+                    moving_frame: str | None = None,
+                    max_translation_m: float | None = MAX_KNEE_TRANSLATION_M) -> Motion:
     """The pose of ``moving_body`` relative to ``fixed_body``, frame by frame, as a :class:`Motion`.
 
     ``T_fixed_moving[i] = inv(T_ground_fixed[i]) @ T_ground_moving[i]`` [m]. The first
     column becomes the motion's ``time``. Frame names default to the body names.
+    Both bodies' transforms must be rigid (:data:`RIGID_TOL`). A relative translation longer
+    than ``max_translation_m`` (default 0.5 m, for femur and tibia; ``None`` for other bodies)
+    is an error: it is what millimetres read as metres look like.
     """
     tab = read_sto(path)
     Tf = tab.transforms(fixed_body)
     Tm = tab.transforms(moving_body)
     R = np.einsum("nji,njk->nik", Tf[:, :3, :3], Tm[:, :3, :3])
     p = np.einsum("nji,nj->ni", Tf[:, :3, :3], Tm[:, :3, 3] - Tf[:, :3, 3])
+    if max_translation_m is not None and len(p):
+        dist = np.linalg.norm(p, axis=1)
+        i = int(np.argmax(dist))
+        if dist[i] > max_translation_m:
+            raise DataError(f"{path}: line {tab._line(i)}: '{moving_body}' is {dist[i]:.4g} m from '{fixed_body}', "
+                            f"more than the {max_translation_m:g} m a knee allows; are the translations in "
+                            f"millimetres? an OpenSim .sto holds metres")
     # the file's rotations carry about 16 digits; re-orthonormalise so that round-off cannot pile up
     U, _, Vt = np.linalg.svd(R)
     R = U @ Vt

@@ -11,16 +11,38 @@ import numpy as np
 from ..errors import DataError
 
 
+def read_text(path, what: str, error=DataError) -> str:
+    """The text of a UTF-8 file; an unreadable or undecodable file raises ``error`` naming the file.
+
+    Every text reader of kneeopt (URDF, problem files, CSV tables, motions, ``.sto``) reads through
+    here, so a binary file, a file in another encoding or a folder is one clear error.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise error(f"{path}: is a folder, not a {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise error(f"{path}: line {line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; a {what} is a UTF-8 "
+                    f"text file") from None
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise error(f"{path}: line {line}: NUL character; a {what} is a text file") from None
+    return text
+
+
 def read_table(path, what: str = "table") -> tuple[list[str], list[list[str]]]:
     """Header (stripped names) and data rows of a CSV file, blank and '#' lines left out.
 
     Rows are numbered from 2 in messages (the header is row 1).
     """
     path = Path(path)
-    try:
-        lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read {what} ({exc.strerror})") from None
+    lines = [ln for ln in read_text(path, what).splitlines() if ln.strip() and not ln.startswith("#")]
     rows = list(csv.reader(lines))
     if not rows:
         raise DataError(f"{path}: empty {what}")

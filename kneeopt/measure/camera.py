@@ -62,11 +62,18 @@ class Camera:
             raise DataError(f"camera_matrix must be a finite 3x3 matrix, got shape {K.shape}")
         if K[0, 0] <= 0 or K[1, 1] <= 0:
             raise DataError("camera_matrix focal lengths fx, fy must be positive")
+        if np.abs(K[2] - [0.0, 0.0, 1.0]).max() > 1e-12 or K[1, 0] != 0:
+            raise DataError(f"camera_matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}")
         if d.shape != (5,) or not np.isfinite(d).all():
             raise DataError(f"dist_coeffs must be 5 finite numbers (k1, k2, p1, p2, k3), got {d.size}")
-        size = tuple(int(v) for v in self.image_size)
-        if len(size) != 2 or min(size) <= 0:
-            raise DataError(f"image_size must be [width, height] in pixels, got {self.image_size}")
+        raw = self.image_size
+        if (isinstance(raw, (str, bytes)) or not hasattr(raw, "__len__") or len(raw) != 2
+                or not all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                           and float(v) == int(v) for v in raw)):
+            raise DataError(f"image_size must be [width, height], two whole numbers of pixels, got {raw!r}")
+        size = tuple(int(v) for v in raw)
+        if min(size) <= 0:
+            raise DataError(f"image_size must be [width, height] in pixels, got {list(raw)}")
         object.__setattr__(self, "camera_matrix", K)
         object.__setattr__(self, "dist_coeffs", d)
         object.__setattr__(self, "image_size", size)
@@ -131,13 +138,17 @@ class Camera:
         missing = [k for k in REQUIRED_KEYS if k not in data]
         if missing:
             raise DataError(f"{path}: camera file lacks key(s) {', '.join(missing)}; needed: {', '.join(REQUIRED_KEYS)}")
+        arrays = {}
+        for key, shape in (("camera_matrix", "a 3x3 matrix of numbers"), ("dist_coeffs", "5 numbers")):
+            try:
+                arrays[key] = np.array(data[key], dtype=float)
+            except (TypeError, ValueError):
+                raise DataError(f"{path}: key '{key}' must be {shape}, got {data[key]!r}"[:300]) from None
+        size = data["image_size"]
         try:
-            return cls(
-                np.array(data["camera_matrix"], dtype=float),
-                np.array(data["dist_coeffs"], dtype=float),
-                tuple(data["image_size"]),
-                data.get("rms_px"),
-                list(data.get("per_image", [])),
-            )
+            return cls(arrays["camera_matrix"], arrays["dist_coeffs"], size if isinstance(size, (list, tuple)) else
+                       (size,), data.get("rms_px"), list(data.get("per_image", []) or []))
+        except DataError as exc:
+            raise DataError(f"{path}: {exc}") from None
         except (TypeError, ValueError) as exc:
             raise DataError(f"{path}: {exc}") from None

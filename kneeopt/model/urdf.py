@@ -32,6 +32,8 @@ from .mechanism import (
 )
 
 FORMAT_VERSION = "1"
+#: ``<kneeopt version=...>`` values this reader understands (a missing version reads as "1")
+SUPPORTED_VERSIONS = ("1",)
 ORIGIN_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -89,8 +91,8 @@ def _parse_xml(text: str, source: str):
             raise ModelError(f"not well-formed XML ({exc})", source=source) from None
     try:
         return LET.fromstring(text.encode("utf-8"), LET.XMLParser(remove_comments=True))
-    except LET.XMLSyntaxError as exc:
-        raise ModelError(f"not well-formed XML ({exc})", source=source) from None
+    except (LET.XMLSyntaxError, ValueError) as exc:  # ValueError: characters XML does not allow
+        raise ModelError(f"not well-formed XML ({' '.join(str(exc).split())})", source=source) from None
 
 
 def load_mechanism(path) -> Mechanism:
@@ -101,11 +103,10 @@ def load_mechanism(path) -> Mechanism:
     ModelError
         Naming the file, line and element of the first problem found.
     """
+    from ..io.tables import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelError(f"cannot read file ({exc.strerror})", source=str(path)) from None
+    text = read_text(path, "mechanism file (URDF)", ModelError)
     return parse_mechanism(text, source=str(path))
 
 
@@ -237,6 +238,10 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
                 continue
             if child.tag not in known:
                 rd.fail(f"unknown element <{child.tag}> in <kneeopt>; valid: {', '.join(sorted(known))}", child)
+        version = kel.get("version")
+        if version is not None and version.strip() not in SUPPORTED_VERSIONS:
+            rd.fail(f"version='{version}' is not a <kneeopt> format version this kneeopt reads; valid: "
+                    f"{', '.join(SUPPORTED_VERSIONS)}", kel)
         fixed_link = kel.get("fixed", fixed_link)
         moving_link = kel.get("moving")
         for role, ln in (("fixed", fixed_link), ("moving", moving_link)):

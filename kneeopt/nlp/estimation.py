@@ -73,7 +73,17 @@ from ..io.tables import column_index, number, numeric_column, read_table
 from ..model import Mechanism, load_mechanism
 from ..motion import GS_COLUMNS, Motion
 from ..units import DEG, MM, from_display, to_display
-from .problem import FreeParameter, MultiStart, NLPSolution, Problem, Sample, SolverOptions, build_nlp, solve_nlp
+from .problem import (
+    FreeParameter,
+    IpoptOptionError,
+    MultiStart,
+    NLPSolution,
+    Problem,
+    Sample,
+    SolverOptions,
+    build_nlp,
+    solve_nlp,
+)
 from .registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind
 from .terms import GS_QUANTITIES, GroodSuntayTerm, RegularisationTerm
 
@@ -311,6 +321,8 @@ def translation_offset_mm(res: EstimationResult):
 def _free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
     names = t.require("free", list)
     valid = mech.parameter_names
+    if not names:
+        t.fail("free", "is empty: a fit with no free parameter has nothing to fit; list parameters, e.g. \"d11\"")
     for i, n in enumerate(names):
         if not isinstance(n, str):
             t.fail("free", f"entry {i} ({n!r}) is not a parameter name")
@@ -320,6 +332,8 @@ def _free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
         dup = next(n for n in names if names.count(n) > 1)
         t.fail("free", f"parameter '{dup}' is listed twice")
     pm = t.number("plus_minus_mm", None, minimum=0.0)
+    if pm is not None and pm <= 0:
+        t.fail("plus_minus_mm", f"{pm:g} gives bounds of zero width: nothing to fit; give a positive half-width in mm")
     bt = t.table("bounds_mm")
     bt.take_all()
     for n in bt.keys():
@@ -341,6 +355,9 @@ def _free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
         key = f"bounds_mm.{n}" if n in bt.data else "plus_minus_mm"
         if lo > hi:
             t.fail(key, f"lower bound {lo:g} is above upper bound {hi:g} {p.display_unit} for '{n}'")
+        if lo == hi:
+            t.fail(key, f"bounds [{lo:g}, {hi:g}] {p.display_unit} of '{n}' have zero width: the parameter is not free; "
+                        f"remove it from 'free' or widen its bounds")
         if x0 < lo - 1e-12:
             t.fail(key, f"lower bound {lo:g} {p.display_unit} of '{n}' is above its initial value {x0:g} {p.display_unit}")
         if x0 > hi + 1e-12:
@@ -374,6 +391,12 @@ def _reference(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
     notes["reference_file"] = str(path)
     if "flexion_deg" in t:
         want = t.numbers("flexion_deg")
+        if len(want) < 2:
+            t.fail("flexion_deg", f"lists {len(want)} pose(s); a fit needs at least 2 reference poses (or leave the key "
+                                  f"out to use every pose)")
+        dup = next((a for k, a in enumerate(want) if a in want[:k]), None)
+        if dup is not None:
+            t.fail("flexion_deg", f"{dup:g} deg is listed twice")
         have = ref.grood_suntay()[:, 0] / DEG
         idx = []
         for a in want:
@@ -428,22 +451,26 @@ def load_estimation_table(t: Table, source: Path) -> EstimationSpec:
         weights[k] = wt.number(k, minimum=0.0)
     if not wt.keys():
         weights = {k: 1.0 for k in ("beta", "gamma", "px", "py", "pz")}
+    elif not any(w > 0 for w in weights.values()):
+        ot.fail("weights", "every weight is 0: the objective is 0 for any parameters and there is nothing to fit; "
+                           "give at least one of " + ", ".join(GS_QUANTITIES) + " a positive weight")
     ot.done()
     if driver in ("flexion", "alpha") and weights.get("alpha", 0.0) > 0:
         wt.fail("alpha", "alpha is held by the driver at the reference value; its weight must be 0")
     st = t.table("solver")
     d = SolverOptions()
     options = SolverOptions(
-        max_iter=int(st.number("max_iter", d.max_iter, minimum=0)),
+        max_iter=st.integer("max_iter", d.max_iter, minimum=0),
         tol=st.number("tol", d.tol, minimum=0.0),
         constr_viol_tol=st.number("constr_viol_tol", d.constr_viol_tol, minimum=0.0),
         hessian=st.get("hessian", str, d.hessian, choices=["exact", "limited-memory"]),
-        print_level=int(st.number("print_level", d.print_level, minimum=0, maximum=12)),
+        print_level=st.integer("print_level", d.print_level, minimum=0, maximum=12),
     )
     st.done()
     mt = t.table("multistart")
     dm = MultiStart()
-    ms = MultiStart(starts=int(mt.number("starts", dm.starts, minimum=0)), seed=int(mt.number("seed", dm.seed, minimum=0)),
+    ms = MultiStart(starts=mt.integer("starts", dm.starts, minimum=0, maximum=100_000),
+                    seed=mt.integer("seed", dm.seed, minimum=0),
                     spread=mt.number("spread", dm.spread, minimum=0.0, maximum=1.0),
                     tol_mm=mt.number("tol_mm", dm.tol_mm, minimum=0.0))
     mt.done()
@@ -482,7 +509,10 @@ class EstimationKind(ProblemKind):
         return load_estimation_table(table, source)
 
     def run(self, spec: EstimationSpec, out_dir: Path, progress=None) -> RunReport:
-        res = solve_estimation(spec, progress=progress)
+        try:
+            res = solve_estimation(spec, progress=progress)
+        except IpoptOptionError as exc:
+            raise IpoptOptionError(f"{spec.source}: [solver]: {exc}") from None
         files = write_estimation(res, out_dir)
         r = res.result
         lines = [f"status: {r['status']}", f"objective: {r['objective']:.6g}", f"iterations: {r['iterations']}",

@@ -178,7 +178,7 @@ def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
     wt = t.table("workspace", required=True)
     ws = {"format": wt.require("format", str, choices=WORKSPACE_FORMATS)}
     if ws["format"] == "synthetic":
-        ws["poses"] = int(wt.number("poses", 21, minimum=3))
+        ws["poses"] = wt.integer("poses", 21, minimum=3, maximum=100_000)
     else:
         ws["file"] = wt.path_value("file")
     if ws["format"] == "sto":
@@ -209,12 +209,17 @@ def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
     closest = {"w_rot_per_deg": ct.number("w_rot_per_deg", 1.0, minimum=0.0),
                "w_pos_per_mm": ct.number("w_pos_per_mm", 1.0, minimum=0.0),
                "axis": ct.get("sequential_axis", str, "x", choices=["x", "z"])}
+    if closest["w_rot_per_deg"] == 0 and closest["w_pos_per_mm"] == 0:
+        ct.fail("w_rot_per_deg", "w_rot_per_deg and w_pos_per_mm are both 0: the closest pose has nothing to fit")
     ct.done()
     at = t.table("adjustment")
     adj = {"prescribed": at.get("prescribed", str, "table_6_5", choices=PRESCRIBED),
            "bound_mm": at.number("bound_mm", 20.0, minimum=0.0),
            "regularisation": at.number("regularisation", 0.0, minimum=0.0),
            "weight_per_mm": at.number("weight_per_mm", 1.0, minimum=0.0)}
+    for k in ("bound_mm", "weight_per_mm"):
+        if adj[k] <= 0:
+            at.fail(k, f"{adj[k]:g} leaves the adjustment nothing to fit; give a positive number")
     if adj["prescribed"] == "workspace_columns" and ws["format"] == "sto":
         at.fail("prescribed", "an .sto workspace has no length columns; use 'table_6_5'")
     at.done()
@@ -225,11 +230,11 @@ def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
         extra["mu_strategy"] = st.get("mu_strategy", str, choices=["monotone", "adaptive"])
     if "nlp_scaling_method" in st:
         extra["nlp_scaling_method"] = st.get("nlp_scaling_method", str, choices=["gradient-based", "none"])
-    options = SolverOptions(max_iter=int(st.number("max_iter", d.max_iter, minimum=0)), tol=st.number("tol", d.tol, minimum=0.0),
-                            print_level=int(st.number("print_level", 0, minimum=0, maximum=12)), extra=extra)
+    options = SolverOptions(max_iter=st.integer("max_iter", d.max_iter, minimum=0), tol=st.number("tol", d.tol, minimum=0.0),
+                            print_level=st.integer("print_level", 0, minimum=0, maximum=12), extra=extra)
     st.done()
     mt = t.table("multistart")
-    ms = MultiStart(starts=int(mt.number("starts", 0, minimum=0)), seed=int(mt.number("seed", 0, minimum=0)),
+    ms = MultiStart(starts=mt.integer("starts", 0, minimum=0, maximum=100_000), seed=mt.integer("seed", 0, minimum=0),
                     spread=mt.number("spread", 1.0, minimum=0.0, maximum=1.0), tol_mm=mt.number("tol_mm", 1e-3, minimum=0.0))
     mt.done()
     nt = t.table("notes")
@@ -471,6 +476,10 @@ def write_knee4dof(out: dict, out_dir) -> list:
     return files
 
 
+def _g(v) -> str:
+    return "n/a" if v is None else f"{v:.6g}"
+
+
 class Knee4DofKind(ProblemKind):
     """'knee4dof': the 4-DoF knee of seed 001 in a workspace, closest poses, ligament lengths, adjustment."""
 
@@ -480,7 +489,12 @@ class Knee4DofKind(ProblemKind):
         return load_knee4dof_table(table, source)
 
     def run(self, spec: Knee4DofSpec, out_dir: Path, progress=None) -> RunReport:
-        out = run_knee4dof(spec, progress)
+        from .problem import IpoptOptionError
+
+        try:
+            out = run_knee4dof(spec, progress)
+        except IpoptOptionError as exc:
+            raise IpoptOptionError(f"{spec.source}: [solver]: {exc}") from None
         files = write_knee4dof(out, out_dir)
         r = out["result"]
         lines = [f"status: {r['status']}", f"poses: {r['samples']}"]
@@ -495,7 +509,7 @@ class Knee4DofKind(ProblemKind):
                      f"{r['adjustment_nlp']['build_time_s']:.3f} s), Gauss-Newton {r['gauss_newton_time_s']:.3f} s")
         for lig, c in r.get("convexity", {}).items():
             lines.append(f"multi-start {lig}: {c['solved']}/{c['starts']} solved, {c['distinct_minima']} distinct minima, "
-                         f"objective {c['objective_min']:.6g} .. {c['objective_max']:.6g}")
+                         f"objective {_g(c['objective_min'])} .. {_g(c['objective_max'])}")
         return RunReport(r["status"], files, lines, out)
 
 

@@ -22,6 +22,7 @@ How to add a problem kind
 from __future__ import annotations
 
 import importlib
+import math
 import os
 import tomllib
 from abc import ABC, abstractmethod
@@ -102,6 +103,15 @@ class Table:
             self.fail(k, f"{v:g} is above the maximum {maximum:g}")
         return v
 
+    def integer(self, k: str, default=_MISSING, minimum=None, maximum=2**31 - 1) -> int:
+        """A whole number (``3`` or ``3.0``, not ``2.5``) within [minimum, maximum]."""
+        v = self.number(k, default, minimum, maximum)
+        if v is default and default is not _MISSING:
+            return v
+        if v != int(v):
+            self.fail(k, f"{v:g} is not a whole number")
+        return int(v)
+
     def numbers(self, k: str, default=_MISSING) -> list[float]:
         v = self.get(k, list, default)
         if v is default and default is not _MISSING:
@@ -110,6 +120,8 @@ class Table:
         for i, x in enumerate(v):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 self.fail(k, f"entry {i} ({x!r}) is not a number")
+            if not math.isfinite(x):
+                self.fail(k, f"entry {i} ({x!r}) is not a finite number")
             out.append(float(x))
         return out
 
@@ -224,11 +236,11 @@ class LoadedProblem:
 
 
 def read_problem_table(path) -> Table:
+    from ..io.tables import read_text
+
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ProblemFileError(f"{path}: cannot read problem file ({exc.strerror})") from None
+        data = tomllib.loads(read_text(path, "problem file (TOML)", ProblemFileError))
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(f"{path}: not valid TOML ({exc})") from None
     return Table(data, path)
