@@ -182,7 +182,7 @@ class Motion:
         from .io.tables import read_text
 
         path = Path(path)
-        text = read_text(path, "motion file (CSV)")
+        text = read_text(path, "motion file", kind="a motion file (CSV)")
         meta: dict[str, str] = {}
         lines = []
         for line in text.splitlines():

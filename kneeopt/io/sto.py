@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import DataError, UnknownNameError
 from ..motion import Motion
 
 _SUFFIXES = [f"_T{i}{j}" for i in range(1, 5) for j in range(1, 5)]
-#: largest |R^T R - I| of a body transform's rotation (OpenSim writes about 16 digits)
-RIGID_TOL = 1e-6
+#: largest |R^T R - I| of a body transform's rotation: the JAM MRI trial's rotations are orthonormal
+#: to 4e-6 only (its simulation's accuracy), a damaged or scaled rotation is far off
+RIGID_TOL = 1e-4
 #: largest femur-tibia translation [m] :func:`read_sto_motion` accepts by default: a knee's bones are
 #: centimetres apart, and millimetres read as metres put them metres apart
 MAX_KNEE_TRANSLATION_M = 0.5
@@ -69,8 +70,9 @@ class StoTable:
                 missing = [body + s for s in _SUFFIXES if body + s not in self.columns]
                 raise DataError(f"{self.source}: body '{body}' lacks transform column(s) {', '.join(missing)}; "
                                 f"a body needs {body}_T11 ... {body}_T44")
-            shown = ", ".join(self.bodies) or "(none)"
-            raise DataError(f"{self.source}: no body '{body}' (16 columns {body}_T11 ... {body}_T44); bodies: {shown}")
+            err = UnknownNameError("body", body, self.bodies)
+            err.args = (f"{self.source}: {err.args[0]} (a body is 16 columns {body}_T11 ... {body}_T44)",)
+            raise err
         idx = [self.columns.index(body + s) for s in _SUFFIXES]
         T = self.data[:, idx].reshape(-1, 4, 4)
         bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
@@ -114,7 +116,7 @@ def read_sto(path) -> StoTable:
     from .tables import read_text
 
     path = Path(path)
-    lines = read_text(path, "OpenSim .sto file").splitlines()
+    lines = read_text(path, ".sto file", kind="an OpenSim .sto file").splitlines()
     header: dict[str, str] = {}
     end = None
     for k, line in enumerate(lines):

@@ -11,8 +11,10 @@ import numpy as np
 from ..errors import DataError
 
 
-def read_text(path, what: str, error=DataError) -> str:
+def read_text(path, what: str, error=DataError, kind: str | None = None) -> str:
     """The text of a UTF-8 file; an unreadable or undecodable file raises ``error`` naming the file.
+
+    ``what`` names the file in "cannot read WHAT", ``kind`` (default "a WHAT") what it should be.
 
     Every text reader of kneeopt (URDF, problem files, CSV tables, motions, ``.sto``) reads through
     here, so a binary file, a file in another encoding or a folder is one clear error.
@@ -28,11 +30,11 @@ def read_text(path, what: str, error=DataError) -> str:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
-        raise error(f"{path}: line {line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; a {what} is a UTF-8 "
-                    f"text file") from None
+        raise error(f"{path}: line {line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; {kind or 'a ' + what} is "
+                    f"a UTF-8 text file") from None
     if "\x00" in text:
         line = text[: text.index("\x00")].count("\n") + 1
-        raise error(f"{path}: line {line}: NUL character; a {what} is a text file") from None
+        raise error(f"{path}: line {line}: NUL character; {kind or 'a ' + what} is a text file") from None
     return text
 
 

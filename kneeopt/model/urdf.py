@@ -106,7 +106,7 @@ def load_mechanism(path) -> Mechanism:
     from ..io.tables import read_text
 
     path = Path(path)
-    text = read_text(path, "mechanism file (URDF)", ModelError)
+    text = read_text(path, "file", ModelError, "a mechanism file (URDF)")
     return parse_mechanism(text, source=str(path))
 
 

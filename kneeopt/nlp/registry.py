@@ -240,7 +240,7 @@ def read_problem_table(path) -> Table:
 
     path = Path(path)
     try:
-        data = tomllib.loads(read_text(path, "problem file (TOML)", ProblemFileError))
+        data = tomllib.loads(read_text(path, "problem file", ProblemFileError, "a problem file (TOML)"))
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(f"{path}: not valid TOML ({exc})") from None
     return Table(data, path)
