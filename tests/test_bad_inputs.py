@@ -305,6 +305,36 @@ for _name, _content in {
     case(f"motion_centre_valid_{_name}", "centre", ok=_centre_ok())(_build)
 
 
+def _sweep_row(tmp) -> dict:
+    import csv
+
+    lines = [ln for ln in (tmp / "out" / "sweep.csv").read_text().splitlines() if not ln.startswith("#")]
+    return {k: float(v) for k, v in next(csv.DictReader(lines)).items()}
+
+
+def _same_sweep_as_shipped(tmp, stdout):
+    got = _sweep_row(tmp)
+    clean = tmp / "clean"
+    clean.mkdir()
+    assert main(sweep_argv(put(clean, "k.urdf", SPH))) == 0
+    want = _sweep_row(clean)
+    assert got.keys() == want.keys()
+    for k in want:
+        assert abs(got[k] - want[k]) < 1e-9, k
+
+
+# damage that leaves a valid mechanism: the sweep is the shipped file's
+for _name, _content in {
+    "crlf_line_ends": SPH.replace("\n", "\r\n"),
+    "extra_comments": SPH.replace("<link name=\"femur\"/>", "<!-- a comment -->\n<link name=\"femur\"/>"),
+    "no_version": SPH.replace(' version="1"', ""),
+    "utf8_bom": "\ufeff" + SPH,
+    "tabs_in_xyz": SPH.replace('xyz="0.0178 -0.0038 -0.0007"', 'xyz="0.0178\t-0.0038  -0.0007"'),
+}.items():
+    case(f"urdf_sweep_valid_{_name}", "sweep", ok=_same_sweep_as_shipped)(
+        lambda tmp, _c=_content: sweep_argv(put(tmp, "k.urdf", _c)))
+
+
 def _motion_with(n: int, same: bool = False) -> str:
     lines = REF_LINES[: REF_HEADER + 1] + [REF_LINES[REF_HEADER + 1]] * (n if same else 0)
     if not same:

@@ -146,8 +146,8 @@ class Camera:
                 raise DataError(f"{path}: key '{key}' must be {shape}, got {data[key]!r}"[:300]) from None
         size = data["image_size"]
         try:
-            return cls(arrays["camera_matrix"], arrays["dist_coeffs"], size if isinstance(size, (list, tuple)) else
-                       (size,), data.get("rms_px"), list(data.get("per_image", []) or []))
+            return cls(arrays["camera_matrix"], arrays["dist_coeffs"], size, data.get("rms_px"),
+                       list(data.get("per_image", []) or []))
         except DataError as exc:
             raise DataError(f"{path}: {exc}") from None
         except (TypeError, ValueError) as exc:
