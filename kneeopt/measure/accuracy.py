@@ -67,6 +67,8 @@ class AccuracyStudy:
     def table_4_2(self) -> str:
         """Text table like the seed's Table 4.2 (standard deviations in mm)."""
         p = self.precision
+        if not p:
+            return "precision (Eq. 4.13-4.14) needs at least 2 operators"
         return (
             f"{'Repeatability s_r (mm)':>24}{'Reproducibility s_R (mm)':>27}{'ASTM max(s_R, s_r) (mm)':>26}\n"
             f"{p['s_r'] / MM:>24.8f}{p['s_R'] / MM:>27.8f}{p['s_R_astm'] / MM:>26.8f}"
@@ -112,6 +114,26 @@ def _synthetic_calibration(sc: SyntheticCamera, board: Board, rng, n_images: int
     return calibrate(images, board).camera
 
 
+def _check_settings(*, operators, repeats, n_steps, noise, blur_px, distance, calibration_images, seed, steps):
+    """Refuse settings that cannot give a study (before any image is rendered)."""
+    from ..errors import DataError
+
+    for name, v, least in (("operators", operators, 1), ("repeats", repeats, 1), ("n_steps", n_steps, 1),
+                           ("calibration_images", calibration_images, 0), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
+            raise DataError(f"accuracy study: {name} must be a whole number >= {least}, got {v!r}")
+    if 0 < calibration_images < 3:
+        raise DataError(f"accuracy study: calibration_images must be 0 (the true camera) or at least 3, "
+                        f"got {calibration_images}")
+    for name, v in (("noise", noise), ("blur_px", blur_px)):
+        if not (np.isfinite(v) and v >= 0):
+            raise DataError(f"accuracy study: {name} must be a finite number >= 0, got {v!r}")
+    if not (np.isfinite(distance) and distance > 0):
+        raise DataError(f"accuracy study: distance must be a positive length [m], got {distance!r}")
+    if len(steps) == 0 or not all(np.isfinite(x) and x > 0 for x in steps):
+        raise DataError(f"accuracy study: steps must be positive lengths [m], got {list(steps)!r}")
+
+
 def accuracy_study(
     camera: Camera | None = None,
     board: Board | str = "chess:9x6:10mm",
@@ -142,6 +164,8 @@ def accuracy_study(
         (``calibration_images=0``: every operator uses the true camera)
     seed : random seed
     """
+    _check_settings(operators=operators, repeats=repeats, n_steps=n_steps, noise=noise, blur_px=blur_px,
+                    distance=distance, calibration_images=calibration_images, seed=seed, steps=steps)
     camera = camera or genie_nano_camera()
     board = Board.parse(board) if isinstance(board, str) else board
     cboard = Board.parse(calibration_board) if isinstance(calibration_board, str) else calibration_board

@@ -428,62 +428,67 @@ class IpoptOptionError(SolverError):
 
 def _nlpsol_checked(name: str, nlp: dict, opts: dict) -> ca.Function:
     """``casadi.nlpsol`` with IPOPT; when IPOPT refuses an option, raise :class:`IpoptOptionError`
-    with what IPOPT printed about it (IPOPT prints from C++ to the process's standard output, so
-    that output is captured at the file-descriptor level while the solver is created)."""
+    with what IPOPT printed about it. IPOPT prints from C++ to the process's standard output (or,
+    through CasADi's Python module, to ``sys.stdout``), so both are captured while the solver is
+    created; on success anything captured is passed on to ``sys.stdout``."""
     import contextlib
     import io
     import os
     import sys
     import tempfile
 
-    sys.stdout.flush()
-    python_side = io.StringIO()  # CasADi's Python module sends IPOPT's output to sys.stdout
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        saved = os.dup(1)
+    def create():
         try:
+            return ca.nlpsol("solver", "ipopt", nlp, opts), None
+        except RuntimeError as exc:
+            return None, exc
+
+    sys.stdout.flush()
+    python_side = io.StringIO()
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        try:
+            saved = os.dup(1)
+        except OSError:  # no standard output at all: nothing to capture there
+            saved = None
+        if saved is not None:
             os.dup2(tmp.fileno(), 1)
-            try:
-                with contextlib.redirect_stdout(python_side):
-                    solver = ca.nlpsol("solver", "ipopt", nlp, opts)
-                failure = None
-            except RuntimeError as exc:
-                solver, failure = None, exc
+        try:
+            with contextlib.redirect_stdout(python_side):
+                solver, failure = create()
         finally:
-            os.dup2(saved, 1)
-            os.close(saved)
+            if saved is not None:
+                os.dup2(saved, 1)
+                os.close(saved)
         tmp.seek(0)
         printed = tmp.read().decode("utf-8", "replace") + python_side.getvalue()
     if failure is None:
         if printed:
             sys.stdout.write(printed)
         return solver
-    words = _ipopt_option_words(printed)
-    if not words:
-        words = " ".join(str(failure).split())
+    words = _ipopt_option_words(printed) or " ".join(str(failure).split())
     raise IpoptOptionError(f"IPOPT refused the solver options of problem '{name}': {words}") from None
 
 
 def _ipopt_option_words(printed: str) -> str:
-    """The lines of IPOPT's output that say which option it refused and what is valid."""
+    """IPOPT's lines about a refused option: the refusal, then the valid range or settings it documents."""
     lines = [ln.strip() for ln in printed.splitlines() if ln.strip()]
     out = []
     for k, ln in enumerate(lines):
-        if "is not a valid setting for Option" in ln or ln.startswith("Unknown option") or "Option" in ln and \
-                "not" in ln and "valid" in ln:
-            out.append(ln)
-            # IPOPT then documents the option: a range line such as "0 < (1e-08) <= +inf", or valid settings
-            for follow in lines[k + 1:k + 12]:
-                if "<" in follow and "(" in follow:
-                    out.append(f"valid: {follow}")
+        if "is not a valid setting for Option" not in ln and not ln.lower().startswith("unknown option"):
+            continue
+        out.append(ln)
+        doc = lines[k + 1:k + 14]
+        rng = next((d for d in doc if "<" in d and "(" in d and ")" in d), None)
+        if rng is not None:
+            out.append(f"valid: {rng}")
+        elif "Valid Settings:" in doc:
+            i = doc.index("Valid Settings:") + 1
+            settings = []
+            for d in doc[i:]:
+                if d.startswith("Default") or d.startswith("###"):
                     break
-                if follow.startswith("Valid Settings"):
-                    idx = lines.index(follow)
-                    vals = [v.split(" ")[0] for v in lines[idx + 1:idx + 10] if not v.startswith("Default")]
-                    stop = next((i for i, v in enumerate(lines[idx + 1:idx + 10]) if v.startswith("Default")), None)
-                    if stop is not None:
-                        vals = [v.split(" ")[0] for v in lines[idx + 1:idx + 1 + stop]]
-                    out.append("valid: " + ", ".join(vals))
-                    break
+                settings.append(d.split(" ")[0])
+            out.append("valid: " + ", ".join(settings))
     return "; ".join(out)
 
 
