@@ -1,9 +1,9 @@
 """A corpus of damaged inputs for every command, each run through the CLI in-process.
 
 Every case is a damaged file or option made from the shipped files. A case is either refused
-(exit 1, exactly one stderr line ``kneeopt CMD: error: ...`` that names what the case damaged,
-no traceback) or, where the damage leaves a valid input, handled correctly (exit 0 and the same
-answer as the undamaged input). No case may raise, hang, or exit 0 with a wrong answer.
+(exit 1, one stderr line ``kneeopt CMD: error: ...`` that names what the case damaged, after at
+most kneeopt's own one-line warnings, no traceback) or, where the damage leaves a valid input,
+handled correctly (exit 0 and the same answer as the undamaged input). No case may raise, hang, or exit 0 with a wrong answer.
 """
 
 from __future__ import annotations
@@ -791,8 +791,10 @@ def test_damaged_input(c: Case, tmp_path, capsys):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
     assert "Traceback" not in err
-    assert len(lines) == 1, f"stderr has {len(lines)} lines: {err!r}"
-    line = lines[0]
+    # one error line, last; before it only kneeopt's own one-line warnings
+    others = [ln for ln in lines[:-1] if not ln.startswith(f"kneeopt {c.command}: warning: ")]
+    assert lines and not others, f"stderr has {len(lines)} lines: {err!r}"
+    line = lines[-1]
     assert line.startswith(f"kneeopt {c.command}: error: "), line
     for s in c.expect:
         assert s in line, f"{s!r} not in {line!r}"
