@@ -166,3 +166,30 @@ PROBLEMS = [_problem_bytes(n) for n in ("ciszkiewicz2014_estimate20.toml", "arre
 @given(st.sampled_from([0, 1]).flatmap(lambda k: mutated(PROBLEMS[k])))
 def test_problem_reader(content):
     only_kneeopt_errors(load_problem, write("fuzz_problem.toml", content))
+
+
+CAMERA = (b'{"camera_matrix": [[1800.0, 0, 1032.5], [0, 1800.0, 772.0], [0, 0, 1]], "dist_coeffs": [0.01, -0.02, 0, 0, '
+          b'0.001], "image_size": [2064, 1544], "rms_px": 0.2, "per_image": [{"image": "a.png", "rms_px": 0.2}]}')
+
+
+@FUZZ
+@given(mutated(CAMERA))
+def test_camera_reader(content):
+    from kneeopt.measure.camera import Camera
+
+    cam = only_kneeopt_errors(Camera.from_json, write("fuzz_camera.json", content))
+    if cam is not None:
+        assert np.isfinite(cam.camera_matrix).all() and cam.fx > 0 and cam.fy > 0
+        assert min(cam.image_size) > 0
+
+
+@FUZZ
+@given(st.sampled_from(["chess:9x6:10mm", "charuco:7x5:10mm:7mm:4X4_50:0", "chess:7x4:1.5cm"]).flatmap(
+    lambda spec: mutated(spec.encode())))
+def test_board_spec_parser(content):
+    from kneeopt.measure.boards import Board
+
+    spec = content.decode("utf-8", "replace")
+    board = only_kneeopt_errors(lambda _: Board.parse(spec), None)
+    if board is not None:
+        assert board.n_corners >= 4

@@ -51,6 +51,12 @@ def _dictionaries() -> dict[str, int]:
     return {n[5:]: getattr(cv2.aruco, n) for n in dir(cv2.aruco) if n.startswith("DICT_") and n[5:].upper() == n[5:]}
 
 
+#: the range of square and marker sizes a board spec accepts [m], and the most squares or corners per side
+MIN_LENGTH_M = 1e-4
+MAX_LENGTH_M = 1.0
+MAX_PER_SIDE = 100
+
+
 def parse_length(text: str, what: str, spec: str) -> float:
     """A length with an optional unit suffix (mm, cm, m; bare numbers are mm) -> metres."""
     m = _LEN.match(text)
@@ -59,6 +65,9 @@ def parse_length(text: str, what: str, spec: str) -> float:
     value = float(m.group(1)) * _UNITS[m.group(2)]
     if value <= 0:
         raise DataError(f"board spec '{spec}': {what} must be positive")
+    if not MIN_LENGTH_M <= value <= MAX_LENGTH_M:
+        raise DataError(f"board spec '{spec}': {what} '{text}' is outside {MIN_LENGTH_M * 1e3:g} mm .. "
+                        f"{MAX_LENGTH_M:g} m")
     return value
 
 
@@ -119,6 +128,8 @@ class Board:
         if not m:
             raise DataError(f"board spec '{spec}': size '{parts[1]}' must be COLSxROWS, e.g. 9x6; {SPEC_HELP}")
         cols, rows = int(m.group(1)), int(m.group(2))
+        if max(cols, rows) > MAX_PER_SIDE:
+            raise DataError(f"board spec '{spec}': size '{parts[1]}' has more than {MAX_PER_SIDE} per side")
         square = parse_length(parts[2], "square size", spec)
         if kind == "chess":
             if len(parts) != 3:
