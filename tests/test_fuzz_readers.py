@@ -14,7 +14,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from kneeopt.errors import KneeoptError
@@ -97,6 +97,8 @@ URDFS = [(ROOT / "urdf" / n).read_bytes() for n in ("ciszkiewicz2014_spherical.u
 
 @FUZZ
 @given(st.sampled_from([0, 1]).flatmap(lambda k: mutated(URDFS[k])))
+@example(URDFS[0].replace(b'<link name="tibia"/>', b'<link name="tibia"/>\n stray text', 1))  # found: tail text
+@example(URDFS[0].replace(b"spherical", b"sph\xe9rical", 1))  # found: a latin-1 byte
 def test_urdf_reader(content):
     only_kneeopt_errors(load_mechanism, write("fuzz.urdf", content))
 
@@ -107,6 +109,7 @@ SYN_WS = (ROOT / "data" / "arredondo2019_synthetic_workspace.csv").read_bytes()[
 
 @FUZZ
 @given(st.sampled_from([REF, SYN_WS]).flatmap(mutated))
+@example(REF.replace(b"tibia", b"tibi\xe4", 1))  # found: a latin-1 byte
 def test_motion_csv_reader(content):
     m = only_kneeopt_errors(Motion.from_csv, write("fuzz_motion.csv", content))
     if m is not None:  # what is accepted is a valid motion
@@ -121,6 +124,7 @@ PARAMS = (ROOT / "data" / "ciszkiewicz2014_parameters.csv").read_bytes()
 
 @FUZZ
 @given(mutated(PARAMS))
+@example(b"\xff\xfe" + PARAMS)  # found: a byte-order mark of UTF-16
 def test_table_reader(content):
     values = only_kneeopt_errors(lambda p: read_parameter_table(p, "estimated20_mm"), write("fuzz_params.csv", content))
     if values is not None:
@@ -147,6 +151,7 @@ STO = _sto_bytes()
 
 @FUZZ
 @given(mutated(STO))
+@example(STO.replace(b"DataType", b"D\xf6taType", 1))  # found: a latin-1 byte
 def test_sto_reader(content):
     m = only_kneeopt_errors(lambda p: read_sto_motion(p, "femur", "tibia"), write("fuzz.sto", content))
     if m is not None:
@@ -164,6 +169,8 @@ PROBLEMS = [_problem_bytes(n) for n in ("ciszkiewicz2014_estimate20.toml", "arre
 
 @FUZZ
 @given(st.sampled_from([0, 1]).flatmap(lambda k: mutated(PROBLEMS[k])))
+@example(PROBLEMS[0].replace(b"section", b"secci\xf3n", 1))  # found: a latin-1 byte
+@example(PROBLEMS[0].replace(b"flexion_deg = [0, 10, 20, 30, 40, 50, 60, 70, 80]", b"flexion_deg = []"))  # found
 def test_problem_reader(content):
     only_kneeopt_errors(load_problem, write("fuzz_problem.toml", content))
 

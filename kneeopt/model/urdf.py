@@ -343,7 +343,7 @@ def _element_xml(el) -> str:
     try:
         from lxml import etree as LET
 
-        copy = LET.fromstring(LET.tostring(el))
+        copy = LET.fromstring(LET.tostring(el, with_tail=False))  # text after the element is not part of it
         return LET.tostring(copy, encoding="unicode")
     except (ImportError, TypeError):  # pragma: no cover
         return ET.tostring(el, encoding="unicode").strip()
