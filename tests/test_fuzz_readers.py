@@ -8,7 +8,9 @@ may accept the damaged file or refuse it, but only with one of kneeopt's own err
 
 from __future__ import annotations
 
+import atexit
 import re
+import shutil
 import tempfile
 import warnings
 from pathlib import Path
@@ -26,6 +28,7 @@ from kneeopt.nlp.registry import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = Path(tempfile.mkdtemp(prefix="kneeopt-fuzz-"))
+atexit.register(shutil.rmtree, WORK, ignore_errors=True)
 
 FUZZ = settings(max_examples=400, derandomize=True, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
