@@ -61,7 +61,8 @@ def _run(args) -> int:
         return int(args.func(args) or 0)
     except KneeoptError as exc:
         _close_progress_bars()
-        print(f"kneeopt {args.command}: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())  # one line, whatever a library put in the message
+        print(f"kneeopt {args.command}: error: {message}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         _close_progress_bars()

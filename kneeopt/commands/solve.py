@@ -97,10 +97,17 @@ def run_solve(args) -> int:
     return 0
 
 
+#: the largest ``--delta-mm`` of ``kneeopt sensitivity``: beyond it no knee keeps a real solution
+MAX_DELTA_MM = 100.0
+
+
 def run_sensitivity(args) -> int:
+    from ..errors import DataError
     from ..nlp.estimation import load_estimation
     from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
 
+    if not (np.isfinite(args.delta_mm) and 0 < args.delta_mm <= MAX_DELTA_MM):
+        raise DataError(f"--delta-mm must be a perturbation in (0, {MAX_DELTA_MM:g}] mm, got {args.delta_mm:g}")
     spec = load_estimation(args.problem)
     folder = output_folder(args, "sensitivity")
     with folder as stage:
@@ -115,6 +122,7 @@ def run_sensitivity(args) -> int:
 
 
 def run_centre(args) -> int:
+    from ..errors import DataError
     from ..io.files import atomic_write_json, atomic_write_text
     from ..kinematics.centre import joint_centre
     from ..motion import Motion
@@ -123,7 +131,10 @@ def run_centre(args) -> int:
     motion = Motion.from_csv(args.motion)
     folder = output_folder(args, "centre")
     with folder as out:
-        res = joint_centre(motion)
+        try:
+            res = joint_centre(motion)
+        except DataError as exc:
+            raise DataError(f"{args.motion}: {exc}") from None
         doc = {
             "motion": str(args.motion),
             "poses": len(motion),

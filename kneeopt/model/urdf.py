@@ -34,6 +34,8 @@ from .mechanism import (
 )
 
 FORMAT_VERSION = "1"
+#: ``<kneeopt version=...>`` values this reader understands (a missing version reads as "1")
+SUPPORTED_VERSIONS = ("1",)
 ORIGIN_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -91,8 +93,8 @@ def _parse_xml(text: str, source: str):
             raise ModelError(f"not well-formed XML ({exc})", source=source) from None
     try:
         return LET.fromstring(text.encode("utf-8"), LET.XMLParser(remove_comments=True))
-    except LET.XMLSyntaxError as exc:
-        raise ModelError(f"not well-formed XML ({exc})", source=source) from None
+    except (LET.XMLSyntaxError, ValueError) as exc:  # ValueError: characters XML does not allow
+        raise ModelError(f"not well-formed XML ({' '.join(str(exc).split())})", source=source) from None
 
 
 def load_mechanism(path) -> Mechanism:
@@ -103,11 +105,10 @@ def load_mechanism(path) -> Mechanism:
     ModelError
         Naming the file, line and element of the first problem found.
     """
+    from ..io.tables import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelError(f"cannot read file ({exc.strerror})", source=str(path)) from None
+    text = read_text(path, "file", ModelError, "a mechanism file (URDF)")
     return parse_mechanism(text, source=str(path))
 
 
@@ -239,6 +240,10 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
                 continue
             if child.tag not in known:
                 rd.fail(f"unknown element <{child.tag}> in <kneeopt>; valid: {', '.join(sorted(known))}", child)
+        version = kel.get("version")
+        if version is not None and version.strip() not in SUPPORTED_VERSIONS:
+            rd.fail(f"version='{version}' is not a <kneeopt> format version this kneeopt reads; valid: "
+                    f"{', '.join(SUPPORTED_VERSIONS)}", kel)
         fixed_link = kel.get("fixed", fixed_link)
         moving_link = kel.get("moving")
         for role, ln in (("fixed", fixed_link), ("moving", moving_link)):
@@ -391,7 +396,7 @@ def _element_xml(el) -> str:
     try:
         from lxml import etree as LET
 
-        copy = LET.fromstring(LET.tostring(el))
+        copy = LET.fromstring(LET.tostring(el, with_tail=False))  # text after the element is not part of it
         return LET.tostring(copy, encoding="unicode")
     except (ImportError, TypeError):  # pragma: no cover
         return ET.tostring(el, encoding="unicode").strip()

@@ -417,9 +417,79 @@ class BuiltNLP:
         s = self._functions.get("_solver")
         if s is None:
             opts = {"ipopt": self.problem.options.ipopt(), "print_time": False}
-            s = ca.nlpsol("solver", "ipopt", {"x": self.x, "f": self.f, "g": self.g}, opts)
+            s = _nlpsol_checked(self.problem.name, {"x": self.x, "f": self.f, "g": self.g}, opts)
             self._functions["_solver"] = s
         return s
+
+
+class IpoptOptionError(SolverError):
+    """IPOPT refused a solver option; the message holds IPOPT's own words."""
+
+
+def _nlpsol_checked(name: str, nlp: dict, opts: dict) -> ca.Function:
+    """``casadi.nlpsol`` with IPOPT; when IPOPT refuses an option, raise :class:`IpoptOptionError`
+    with what IPOPT printed about it. IPOPT prints from C++ to the process's standard output (or,
+    through CasADi's Python module, to ``sys.stdout``), so both are captured while the solver is
+    created; on success anything captured is passed on to ``sys.stdout``."""
+    import contextlib
+    import io
+    import os
+    import sys
+    import tempfile
+
+    def create():
+        try:
+            return ca.nlpsol("solver", "ipopt", nlp, opts), None
+        except RuntimeError as exc:
+            return None, exc
+
+    sys.stdout.flush()
+    python_side = io.StringIO()
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        try:
+            saved = os.dup(1)
+        except OSError:  # no standard output at all: nothing to capture there
+            saved = None
+        if saved is not None:
+            os.dup2(tmp.fileno(), 1)
+        try:
+            with contextlib.redirect_stdout(python_side):
+                solver, failure = create()
+        finally:
+            if saved is not None:
+                os.dup2(saved, 1)
+                os.close(saved)
+        tmp.seek(0)
+        printed = tmp.read().decode("utf-8", "replace") + python_side.getvalue()
+    if failure is None:
+        if printed:
+            sys.stdout.write(printed)
+        return solver
+    words = _ipopt_option_words(printed) or " ".join(str(failure).split())
+    raise IpoptOptionError(f"IPOPT refused the solver options of problem '{name}': {words}") from None
+
+
+def _ipopt_option_words(printed: str) -> str:
+    """IPOPT's lines about a refused option: the refusal, then the valid range or settings it documents."""
+    lines = [ln.strip() for ln in printed.splitlines() if ln.strip()]
+    out = []
+    for k, ln in enumerate(lines):
+        if "is not a valid setting for Option" not in ln and not ln.lower().startswith("unknown option"):
+            continue
+        out.append(ln)
+        doc = lines[k + 1:k + 14]
+        rng = next((d for d in doc if "<" in d and "(" in d and ")" in d), None)
+        if rng is not None:
+            out.append(f"valid: {rng}")
+        elif "Valid Settings:" in doc:
+            i = doc.index("Valid Settings:") + 1
+            settings = []
+            for d in doc[i:]:
+                if d.startswith("Default") or d.startswith("###"):
+                    break
+                settings.append(d.split(" ")[0])
+            out.append("valid: " + ", ".join(settings))
+    return "; ".join(out)
 
 
 def _normalise_quaternions(twin: CasadiTwin, Q: np.ndarray) -> np.ndarray:
