@@ -25,12 +25,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InfeasiblePoseError, UnknownNameError
+from ..errors import InfeasiblePoseError, ModelError, UnknownNameError
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit, to_display
 from .closures import SpherePlaneTerm, check_contact_sides, closure_terms
-from .drivers import Driver, make_driver
-from .state import BatchKinematics
+from .drivers import Driver, FlexionDriver, make_driver
+from .state import BatchKinematics, Kinematics
 
 
 @dataclass(frozen=True)
@@ -166,6 +166,8 @@ class ClosedLoopSolver:
             self.q_reference[js.idx_q] = value
             self.active[js.idx_v] = False
         self.rows = self.m + (1 if self.driver is not None else 0)
+        if isinstance(self.driver, FlexionDriver):
+            self._check_flexion_defined()
         # Where the equations leave freedom, the side chains that close loops (ligament chains) move
         # first and the joints between the fixed and the moving link (the knee's own) only as far as
         # the equations need: coordinates nothing determines keep their values.
@@ -185,6 +187,26 @@ class ClosedLoopSolver:
             self._inv_tol[-1] = 1.0 / driver_tol
 
     # ------------------------------------------------------------------ equations
+    def _check_flexion_defined(self) -> None:
+        """Refuse a flexion driver where Grood-Suntay flexion is undefined at the reference configuration.
+
+        alpha = atan2(r21, r22) of the anatomical rotation has no value where beta = +-90 deg
+        (r21 = r22 = 0, gimbal lock). A knee never adducts by 90 deg: the bones' frames are then
+        not those the file declares (or, with no declaration, assumes).
+        """
+        mech = self.mech
+        kin = Kinematics(mech).update(self.q_reference, jacobians=False)
+        T = kin.relative_pose()[None]
+        beta = float(mech.anatomy.grood_suntay(T, mech.fixed_link, mech.moving_link)[0, 1])
+        if np.cos(beta) < 1e-3:
+            raise ModelError(
+                f"driver '{self.driver.name}': Grood-Suntay flexion is undefined at the reference configuration, "
+                f"where beta = {np.degrees(beta):.2f} deg (+-90 deg is the angle set's singularity): the bones' "
+                f"frames are not ISB-like as {'declared' if mech.anatomy.declared else 'assumed'} "
+                f"({mech.anatomy.describe()}); declare each bone's axes with <bone link='LINK' anterior='..' "
+                f"proximal='..' lateral='..'/>",
+                source=mech.source)
+
     def evaluate(self, Q: np.ndarray, targets=None, jacobian: bool = True):
         """Residuals (N, rows) and Jacobians (N, rows, nv) at configurations ``Q`` (N, nq).
 
