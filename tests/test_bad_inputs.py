@@ -510,6 +510,26 @@ for _name in ("nan_beta_with_rotation", "beta_plus_5deg", "rotation_scaled_5", "
 
     case(f"problem_reference_{_name}", "solve", "ref.csv", _exp)(_build)
 
+def _translations_scaled(factor: float) -> str:
+    """The reference CSV with every px, py, pz multiplied by ``factor`` (metres typed as millimetres)."""
+    text = REF
+    for row in range(len(REF_LINES) - REF_HEADER - 1):
+        for c in ("px_mm", "py_mm", "pz_mm"):
+            v = float(text.splitlines()[REF_HEADER + 1 + row].split(",")[COLS.index(c)])
+            text = set_cell(row, c, repr(v * factor), text)
+    return text
+
+
+def _build_m_as_mm(tmp):
+    put(tmp, "ref.csv", _translations_scaled(1000.0))
+    return _solve(est("ciszkiewicz2014_reference20.csv", "ref.csv").replace(f"{ROOT}/data/ref.csv",
+                                                                              str(tmp / "ref.csv")))(tmp)
+
+
+# a knee reference whose translations are 1000 times too long is not a knee (it "solved" with 1.8 m RMS)
+case("problem_reference_translations_x1000", "solve", "ref.csv", "a knee allows")(_build_m_as_mm)
+
+
 for _cid, _b, _e in [
     ("delta_zero", lambda t: ["sensitivity", str(EST20), "--delta-mm", "0", "--out", str(t / "s")], "--delta-mm"),
     ("delta_negative", lambda t: ["sensitivity", str(EST20), "--delta-mm", "-1", "--out", str(t / "s")], "--delta-mm"),

@@ -372,6 +372,20 @@ def _free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
     return out
 
 
+def _check_knee_sized(t: Table, key: str, path, ref: Motion) -> None:
+    """Refuse a reference whose femur-tibia translations are too long for a knee (mm read as m, or m as mm)."""
+    from ..io.sto import MAX_KNEE_TRANSLATION_M
+
+    if not len(ref):
+        return
+    dist = np.linalg.norm(ref.translations, axis=1)
+    i = int(np.argmax(dist))
+    if dist[i] > MAX_KNEE_TRANSLATION_M:
+        t.fail(key, f"{path}: pose {i} puts the femur {dist[i]:.4g} m from the tibia, more than the "
+                    f"{MAX_KNEE_TRANSLATION_M:g} m a knee allows; are the translations in the unit the "
+                    f"columns say (mm in a motion CSV)?")
+
+
 def _reference(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
     notes = {}
     has_motion, has_table = "motion" in t, "table" in t
@@ -392,6 +406,7 @@ def _reference(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
             notes["reference_columns"] = cols
     except DataError as exc:
         raise ProblemFileError(f"{t.source}: key '{t.key('motion' if has_motion else 'table')}': {exc}") from None
+    _check_knee_sized(t, "motion" if has_motion else "table", path, ref)
     notes["reference_file"] = str(path)
     if "flexion_deg" in t:
         want = t.numbers("flexion_deg")
