@@ -1,9 +1,14 @@
-"""Closure residuals and their Jacobians, from Pinocchio frame placements and frame Jacobians.
+"""Closure kinds: one class each, with its numpy residual and Jacobian and its CasADi expression.
 
-Each residual term knows two things, its value and its Jacobian with respect to
-the configuration's tangent vector, over a batch of configurations
-(:class:`~kneeopt.kinematics.state.BatchKinematics`); the solver stacks them in
-one place. Residuals are in metres.
+Each class knows, for one ``<closure>`` of a mechanism, its value and its Jacobian with
+respect to the configuration's tangent vector over a batch of configurations
+(:class:`~kneeopt.kinematics.state.BatchKinematics`, Pinocchio frames: the solver stacks
+them in one place), and :meth:`ClosureTerm.expression`, the same residual over the CasADi
+twin's placements (:mod:`kneeopt.nlp.twin`) for the NLPs. Residuals are in the term's
+``unit``: metres, or radians for a coupling of revolute joints. Classes are registered
+in :data:`CLOSURE_TERMS` under the kind's ``type``; the file side of each kind is its spec
+in :mod:`kneeopt.model.kinds`. ``tests/test_kind_contract.py`` checks every registered
+kind: both forms agree to 1e-12 and match finite differences on the manifold.
 """
 
 from __future__ import annotations
@@ -13,24 +18,56 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ..errors import ModelError
+from ..model.kinds import CLOSURE_SPECS
 from ..model.mechanism import Closure, Mechanism
 from .state import BatchKinematics
 
+#: kind name -> class; filled by :func:`register_closure`
+CLOSURE_TERMS: dict[str, type[ClosureTerm]] = {}
+
+
+def register_closure(cls):
+    """Class decorator: register a :class:`ClosureTerm` subclass under its ``kind``, which must
+    have a file spec (:data:`kneeopt.model.kinds.CLOSURE_SPECS`)."""
+    if cls.kind not in CLOSURE_SPECS:
+        raise ValueError(f"closure kind '{cls.kind}' has no spec in kneeopt.model.kinds")
+    if cls.kind in CLOSURE_TERMS:
+        raise ValueError(f"closure kind '{cls.kind}' is registered twice")
+    CLOSURE_TERMS[cls.kind] = cls
+    return cls
+
 
 class ClosureTerm(ABC):
-    """Base: ``size`` equations; ``value(bk)`` (N, size) [m] and ``jacobian(bk)`` (N, size, nv).
+    """Base: ``size`` equations; ``value(bk)`` (N, size) [unit] and ``jacobian(bk)`` (N, size, nv);
+    ``expression(frames, theta, index, q)`` the same residual as a CasADi column.
 
-    ``frames`` and ``oriented`` name the frames the term reads.
+    ``frames`` and ``oriented`` name the frames the term reads. ``example`` is a small
+    mechanism file (URDF text) with a closure of the kind, for the contract test.
     """
 
+    kind: str = ""
     size: int = 1
+    unit: str = "m"
     frames: tuple[str, ...] = ()
     oriented: tuple[str, ...] = ()
+    example: str = ""
 
     def __init__(self, closure: Closure, mech: Mechanism):
         self.closure = closure
         self.name = closure.name
-        self.frames = (closure.point1, closure.point2)
+
+    @abstractmethod
+    def expression(self, frames: dict, theta, index, q):
+        """Residual (size x 1 CasADi expression) [unit] from twin placements ``frames`` (objects
+        with ``R`` 3x3 and ``p`` 3x1), the parameter vector ``theta`` (SI, ``index(name)`` its
+        position), and the configuration ``q`` (nq)."""
+
+    def check(self, bk: BatchKinematics, where: str, source: str | None = None) -> None:
+        """Raise a ModelError when the configurations break a condition of the kind (none by default)."""
+        return None
+
+    #: whether :meth:`check` checks anything (the solver calls it only then)
+    checked: bool = False
 
     @abstractmethod
     def value(self, bk: BatchKinematics) -> np.ndarray:
@@ -45,10 +82,33 @@ class ClosureTerm(ABC):
         return self.value(bk), self.jacobian(bk)
 
 
-class CoincidenceTerm(ClosureTerm):
+_TWO_BODIES = """<robot name="{name}">
+  <link name="femur"/><link name="tibia"/>
+  <joint name="free" type="floating"><parent link="femur"/><child link="tibia"/>
+    <origin xyz="0.002 -0.05 0.001" rpy="0.1 -0.2 0.05"/></joint>
+  <kneeopt fixed="femur" moving="tibia" femur="femur" tibia="tibia">
+    <point name="A" link="femur" xyz="0.01 -0.02 0.03"/>
+    <point name="B" link="tibia" xyz="0.004 0.002 -0.001"/>
+    {closure}
+  </kneeopt></robot>"""
+
+
+class _PointPair(ClosureTerm):
+    def __init__(self, closure, mech):
+        super().__init__(closure, mech)
+        self.frames = (closure.point1, closure.point2)
+
+
+@register_closure
+class CoincidenceTerm(_PointPair):
     """``p1 - p2 = 0``: a spherical pair that cuts a loop (3 equations)."""
 
+    kind = "coincident"
     size = 3
+    example = _TWO_BODIES.format(name="coincident", closure='<closure name="pair" type="coincident" point1="A" point2="B"/>')
+
+    def expression(self, frames, theta, index, q):
+        return frames[self.closure.point1].p - frames[self.closure.point2].p
 
     def value(self, bk):
         return bk.position(self.closure.point1) - bk.position(self.closure.point2)
@@ -57,8 +117,19 @@ class CoincidenceTerm(ClosureTerm):
         return bk.linear_jacobian(self.closure.point1) - bk.linear_jacobian(self.closure.point2)
 
 
-class DistanceTerm(ClosureTerm):
+@register_closure
+class DistanceTerm(_PointPair):
     """``|p1 - p2| - L = 0``: a fixed-length SS link."""
+
+    kind = "distance"
+    example = _TWO_BODIES.format(name="distance", closure='<closure name="link" type="distance" point1="A" point2="B" '
+                                 'length="0.03"/>')
+
+    def expression(self, frames, theta, index, q):
+        import casadi as ca
+
+        d = frames[self.closure.point1].p - frames[self.closure.point2].p
+        return ca.sqrt(ca.dot(d, d)) - theta[index(self.closure.length)]
 
     def __init__(self, closure, mech):
         super().__init__(closure, mech)
@@ -79,7 +150,8 @@ class DistanceTerm(ClosureTerm):
         return (n - self.length)[:, None], np.einsum("ni,niv->nv", u, dJ)[:, None, :]
 
 
-class SpherePlaneTerm(ClosureTerm):
+@register_closure
+class SpherePlaneTerm(_PointPair):
     """Signed gap between a sphere and a plane (an articular contact), evaluated with coal.
 
     The sphere is centred at ``point1`` (on its link) with the radius parameter;
@@ -92,6 +164,11 @@ class SpherePlaneTerm(ClosureTerm):
     Jacobians of the material points at coal's witness points, so other convex
     shape pairs follow the same path.
     """
+
+    kind = "sphere_plane"
+    checked = True
+    example = _TWO_BODIES.format(name="sphere_plane", closure='<closure name="contact" type="sphere_plane" sphere="A" '
+                                 'plane_point="B" radius="0.025" normal="0.1 1 0.2"/>')
 
     def __init__(self, closure, mech):
         import coal
@@ -147,17 +224,161 @@ class SpherePlaneTerm(ClosureTerm):
         J2 = bk.material_point_jacobian(self.plane_link, W2)
         return np.einsum("ni,niv->nv", Nrm, J2 - J1)[:, None, :]
 
+    def expression(self, frames, theta, index, q):
+        # the signed distance of the sphere centre from the plane, minus the radius
+        import casadi as ca
 
-TERMS = {"coincident": CoincidenceTerm, "distance": DistanceTerm, "sphere_plane": SpherePlaneTerm}
+        c = self.closure
+        n = frames[self.plane_link].R @ ca.DM(self.normal_local)
+        return ca.dot(n, frames[c.point1].p - frames[c.point2].p) - theta[index(c.radius)]
+
+    def check(self, bk, where, source=None):
+        """The sphere centre on the normal's positive side (see :func:`check_contact_sides`)."""
+        d = self.centre_distance(bk)
+        bad = np.flatnonzero(~(d > 0))
+        if bad.size:
+            c = self.closure
+            raise ModelError(
+                f"the sphere centre {c.point1} is {d[bad[0]] * 1e3:.4g} mm from the plane through {c.point2} along "
+                f"the normal {' '.join(f'{x:g}' for x in self.normal_local)} at {where}; it must be on the normal's "
+                f"positive side (the normal points from the plane's body towards the sphere)",
+                source=source, element=f"<closure name='{c.name}' type='sphere_plane'>")
+
+
+class PiecewisePolynomial:
+    """``f(x) = sum_k c[i, k] (x - s[i])^k`` on piece ``i``: ``x < s[1]`` is piece 0, ``x >= s[-1]``
+    the last; evaluated in numpy (:meth:`__call__`, :meth:`derivative`) and CasADi (:meth:`casadi`)
+    from the same coefficients. The pieces are data (no parameters)."""
+
+    def __init__(self, starts, coefficients):
+        self.starts = np.asarray(starts, dtype=float)
+        self.c = np.asarray(coefficients, dtype=float).reshape(len(self.starts), -1)
+
+    @classmethod
+    def polynomial(cls, coefficients) -> PiecewisePolynomial:
+        return cls([0.0], [coefficients])
+
+    @classmethod
+    def natural_cubic_spline(cls, x, y) -> PiecewisePolynomial:
+        """The natural cubic spline through knots ``x`` (strictly increasing), ``y``: second
+        derivatives M from the tridiagonal system with ``M[0] = M[-1] = 0``."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        n = len(x) - 1
+        h = np.diff(x)
+        slope = np.diff(y) / h
+        M = np.zeros(n + 1)
+        if n > 1:
+            A = np.zeros((n - 1, n - 1))
+            for i in range(n - 1):
+                A[i, i] = 2 * (h[i] + h[i + 1])
+                if i > 0:
+                    A[i, i - 1] = h[i]
+                if i < n - 2:
+                    A[i, i + 1] = h[i + 1]
+            M[1:n] = np.linalg.solve(A, 6 * np.diff(slope))
+        c = np.column_stack([y[:-1], slope - h * (2 * M[:-1] + M[1:]) / 6, M[:-1] / 2, np.diff(M) / (6 * h)])
+        return cls(x[:-1], c)
+
+    def _piece(self, x):
+        return np.searchsorted(self.starts[1:], x, side="right")
+
+    def __call__(self, x):
+        x = np.asarray(x, dtype=float)
+        i = self._piece(x)
+        t = x - self.starts[i]
+        out = np.zeros_like(t)
+        for k in range(self.c.shape[1] - 1, -1, -1):
+            out = out * t + self.c[i, k]
+        return out
+
+    def derivative(self, x):
+        x = np.asarray(x, dtype=float)
+        i = self._piece(x)
+        t = x - self.starts[i]
+        out = np.zeros_like(t)
+        for k in range(self.c.shape[1] - 1, 0, -1):
+            out = out * t + k * self.c[i, k]
+        return out
+
+    def casadi(self, x):
+        import casadi as ca
+
+        def piece(i):
+            t = x - self.starts[i]
+            out = 0
+            for k in range(self.c.shape[1] - 1, -1, -1):
+                out = out * t + float(self.c[i, k])
+            return out
+
+        expr = piece(len(self.starts) - 1)
+        for i in range(len(self.starts) - 2, -1, -1):
+            expr = ca.if_else(x < float(self.starts[i + 1]), piece(i), expr)
+        return expr
+
+
+def coupling_function(function: str, values) -> PiecewisePolynomial:
+    """The function of a ``coupling`` closure (:class:`kneeopt.model.kinds.CouplingSpec`)."""
+    if function == "natural_cubic_spline":
+        n = len(values) // 2
+        return PiecewisePolynomial.natural_cubic_spline(values[:n], values[n:])
+    return PiecewisePolynomial.polynomial(values)  # constant: (c,), linear: (intercept, slope)
+
+
+@register_closure
+class CouplingTerm(ClosureTerm):
+    """``q_J - f(q_D) = 0``: the coordinate of the 1-DoF joint J follows the 1-DoF joint D through
+    ``f`` (constant, linear, polynomial or natural cubic spline; 1 equation in J's unit). As an
+    OpenSim CustomJoint's transform axes follow a coordinate; OpenSim's SimmSpline is another
+    spline and a later job of the ``.osim`` importer."""
+
+    kind = "coupling"
+    example = """<robot name="coupling">
+  <link name="femur"/><link name="a"/><link name="tibia"/>
+  <joint name="knee" type="revolute"><parent link="femur"/><child link="a"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="shift" type="prismatic"><parent link="a"/><child link="tibia"/>
+    <origin xyz="0 -0.01 0" rpy="0 0 0"/><axis xyz="1 0 0"/></joint>
+  <kneeopt fixed="femur" moving="tibia" femur="femur" tibia="tibia">
+    <closure name="follow" type="coupling" joint="shift" driver="knee" function="natural_cubic_spline"
+             x="-0.5 0 0.6 1.2 2.0" y="0.001 0 -0.002 -0.004 -0.003"/>
+  </kneeopt></robot>"""
+
+    def __init__(self, closure, mech):
+        super().__init__(closure, mech)
+        js = mech.pinocchio.joints
+        self.joint, self.driver = js[closure.joint], js[closure.driver]
+        self.unit = "m" if mech.joint(closure.joint).type == "prismatic" else "rad"
+        self.f = coupling_function(closure.function, closure.values)
+        nv = mech.pinocchio.model.nv
+        self._eJ = np.zeros(nv)
+        self._eJ[self.joint.idx_v] = 1.0
+        self._eD = np.zeros(nv)
+        self._eD[self.driver.idx_v] = 1.0
+
+    def value(self, bk):
+        return (bk.Q[:, self.joint.idx_q] - self.f(bk.Q[:, self.driver.idx_q]))[:, None]
+
+    def jacobian(self, bk):
+        d = self.f.derivative(bk.Q[:, self.driver.idx_q])
+        return (self._eJ[None, :] - d[:, None] * self._eD[None, :])[:, None, :]
+
+    def expression(self, frames, theta, index, q):
+        return q[self.joint.idx_q] - self.f.casadi(q[self.driver.idx_q])
+
+
+def closure_term(closure: Closure, mech: Mechanism) -> ClosureTerm:
+    """The registered class of the closure's kind, made for this mechanism."""
+    return CLOSURE_TERMS[closure.kind](closure, mech)
 
 
 def closure_terms(mech: Mechanism) -> list[ClosureTerm]:
     """One residual term per closure of the mechanism, in file order."""
-    return [TERMS[c.kind](c, mech) for c in mech.closures]
+    return [closure_term(c, mech) for c in mech.closures]
 
 
 def check_contact_sides(terms: list[ClosureTerm], bk: BatchKinematics, where: str, source: str | None = None) -> None:
-    """Every ``sphere_plane`` sphere centre on its normal's positive side at the batch's configurations.
+    """Every term's own check (:meth:`ClosureTerm.check`) at the batch's configurations: every
+    ``sphere_plane`` sphere centre on its normal's positive side.
 
     Raises
     ------
@@ -167,14 +388,5 @@ def check_contact_sides(terms: list[ClosureTerm], bk: BatchKinematics, where: st
         into the plane's body, and assembly would push the sphere through the plane.
     """
     for t in terms:
-        if not isinstance(t, SpherePlaneTerm):
-            continue
-        d = t.centre_distance(bk)
-        bad = np.flatnonzero(~(d > 0))
-        if bad.size:
-            c = t.closure
-            raise ModelError(
-                f"the sphere centre {c.point1} is {d[bad[0]] * 1e3:.4g} mm from the plane through {c.point2} along "
-                f"the normal {' '.join(f'{x:g}' for x in t.normal_local)} at {where}; it must be on the normal's "
-                f"positive side (the normal points from the plane's body towards the sphere)",
-                source=source, element=f"<closure name='{c.name}' type='sphere_plane'>")
+        if t.checked:
+            t.check(bk, where, source)

@@ -4,8 +4,11 @@ Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the anatomical Grood-Su
 flexion angle alpha of the femur relative to the tibia (seed 000 Eq. 2.18, in the bones'
 anatomical frames whichever is fixed: :mod:`kneeopt.anatomy`), and the angle at a
 named point between two named points (seed 000 Eq. 2.3: delta, at A1 between
-A1->A2 and A1->B1). Each knows its value (N,) [rad or m] and Jacobian (N, nv)
-over a batch, and its admissible range.
+A1->A2 and A1->B1). Each kind is one class that knows its value (N,) [rad or m] and
+Jacobian (N, nv) over a batch (Pinocchio frames, for the solver), the same value as a
+CasADi expression of the twin's placements (:meth:`Driver.expression`, for the NLPs),
+and its admissible range. The kinds are registered in :data:`DRIVER_KINDS`, in the
+order :func:`make_driver` tries them; ``tests/test_kind_contract.py`` checks every one.
 """
 
 from __future__ import annotations
@@ -21,10 +24,36 @@ from .state import BatchKinematics
 
 FLEXION_NAMES = ("flexion", "alpha")
 
+#: driver classes in the order :func:`make_driver` tries them; filled by :func:`register_driver`
+DRIVER_KINDS: list[type[Driver]] = []
+
+
+def register_driver(cls):
+    """Class decorator: register a :class:`Driver` subclass (its ``kind``, ``names`` and ``example``)."""
+    if any(c.kind == cls.kind for c in DRIVER_KINDS):
+        raise ValueError(f"driver kind '{cls.kind}' is registered twice")
+    DRIVER_KINDS.append(cls)
+    return cls
+
+
+def flexion_alpha(R):
+    """Grood-Suntay flexion ``alpha = atan2(r21, r22)`` (seed 000 Eq. 2.18) of anatomical rotations
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`): numpy (..., 3, 3) or a CasADi 3x3.
+    The one place alpha is computed, for the driver in both forms and the Grood-Suntay expressions."""
+    if isinstance(R, np.ndarray):
+        return np.arctan2(R[..., 1, 0], R[..., 1, 1])
+    import casadi as ca
+
+    return ca.atan2(R[1, 0], R[1, 1])
+
 
 class Driver(ABC):
-    """Base: ``name``, ``unit`` ('rad' or 'm'), ``range`` (lo, hi) SI, ``value`` and ``jacobian``."""
+    """Base: ``name``, ``unit`` ('rad' or 'm'), ``range`` (lo, hi) SI, ``value``, ``jacobian`` and
+    ``expression``; the class methods ``names(mech)`` (the names it answers to) and ``example``
+    (a mechanism file and a name, for the contract test)."""
 
+    kind: str = ""
+    example: tuple[str, str] = ("", "")
     name: str
     unit: str = "rad"
     range: tuple[float, float] = (-np.pi, np.pi)
@@ -43,6 +72,15 @@ class Driver(ABC):
         """Both at once; a driver may override it to share intermediate results."""
         return self.value(bk), self.jacobian(bk)
 
+    @abstractmethod
+    def expression(self, frames: dict, q):
+        """The value as a CasADi scalar from twin placements ``frames`` and the configuration ``q`` (nq)."""
+
+    @classmethod
+    @abstractmethod
+    def names(cls, mech: Mechanism) -> list[str]:
+        """Names of the drivers of this kind that ``mech`` has."""
+
     def check(self, v: float) -> None:
         """Raise :class:`DriverRangeError` when ``v`` [SI] is outside the admissible range."""
         lo, hi = self.range
@@ -54,63 +92,32 @@ class Driver(ABC):
             )
 
 
-class JointDriver(Driver):
-    """The coordinate of a one-degree-of-freedom joint (revolute, continuous, prismatic)."""
-
-    def __init__(self, mech: Mechanism, joint: str):
-        js = mech.pinocchio.joints[joint]
-        j = mech.joint(joint)
-        self.name = joint
-        self.idx_q, self.idx_v = js.idx_q, js.idx_v
-        self.unit = "m" if j.type == "prismatic" else "rad"
-        lo = j.lower if j.lower is not None else (-np.pi if self.unit == "rad" else -np.inf)
-        hi = j.upper if j.upper is not None else (np.pi if self.unit == "rad" else np.inf)
-        self.range = (lo, hi)
-        self._e = np.zeros(mech.pinocchio.model.nv)
-        self._e[self.idx_v] = 1.0
-
-    def value(self, bk):
-        return bk.Q[:, self.idx_q].copy()
-
-    def jacobian(self, bk):
-        return np.broadcast_to(self._e, (bk.Q.shape[0], self._e.shape[0]))
+_KNEE = """<robot name="{name}">
+  <link name="femur"/><link name="a"/><link name="tibia"/>
+  <joint name="knee" type="revolute"><parent link="femur"/><child link="a"/>
+    <origin xyz="0.001 -0.002 0.003" rpy="0.1 0.2 -0.1"/><axis xyz="0.2 0.1 1"/></joint>
+  <joint name="free" type="spherical"><parent link="a"/><child link="tibia"/>
+    <origin xyz="0.002 -0.04 0.001" rpy="0.3 -0.2 0.1"/></joint>
+  <kneeopt fixed="femur" moving="tibia" femur="femur" tibia="tibia">
+    <bone link="tibia" anterior="-z" proximal="y" lateral="x"/>
+    <point name="V" link="femur" xyz="0.01 -0.02 0.03"/>
+    <point name="P" link="a" xyz="0.02 0.01 -0.01"/>
+    <point name="Q" link="tibia" xyz="0.004 0.002 -0.031"/>
+    <driver name="delta" type="angle" vertex="V" point1="P" point2="Q"/>
+  </kneeopt></robot>"""
 
 
-class FlexionDriver(Driver):
-    """Anatomical Grood-Suntay flexion alpha = atan2(r21, r22) (seed 000 Eq. 2.18) of
-    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`), whichever bone is fixed;
-    the same on both sides."""
-
-    def __init__(self, mech: Mechanism, name: str = "flexion"):
-        an = mech.anatomy
-        self.name = name
-        self.tibia, self.femur = an.tibia, an.femur
-        self.A_tibia, self.A_femur = an.A_tibia, an.A_femur
-        self.oriented = (self.tibia, self.femur)
-        self.range = (-np.pi, np.pi)
-
-    def _R(self, bk):
-        Mt = bk.rotation(self.tibia) @ self.A_tibia  # world rotation of the tibia's anatomical frame
-        Mf = bk.rotation(self.femur) @ self.A_femur
-        return Mt, np.einsum("nji,njk->nik", Mt, Mf)
-
-    def value(self, bk):
-        _, R = self._R(bk)
-        return np.arctan2(R[:, 1, 0], R[:, 1, 1])
-
-    def jacobian(self, bk):
-        Mt, R = self._R(bk)
-        # femur's angular velocity relative to the tibia, in the tibia's anatomical frame, (N, 3, nv)
-        W = np.einsum("nji,njv->niv", Mt, bk.angular_jacobian(self.femur) - bk.angular_jacobian(self.tibia))
-        # dR = [w]x R: dR[1,0] = w_z R00 - w_x R20, dR[1,1] = w_z R01 - w_x R21
-        d10 = R[:, 0, 0, None] * W[:, 2] - R[:, 2, 0, None] * W[:, 0]
-        d11 = R[:, 0, 1, None] * W[:, 2] - R[:, 2, 1, None] * W[:, 0]
-        r10, r11 = R[:, 1, 0, None], R[:, 1, 1, None]
-        return (r11 * d10 - r10 * d11) / (r10 * r10 + r11 * r11)
-
-
+@register_driver
 class PointAngleDriver(Driver):
-    """Angle at ``vertex`` between ``vertex->point1`` and ``vertex->point2``, in [0, pi]."""
+    """Angle at ``vertex`` between ``vertex->point1`` and ``vertex->point2``, in [0, pi]
+    (``<driver type="angle">``, :class:`kneeopt.model.kinds.AngleDriverSpec`)."""
+
+    kind = "angle"
+    example = (_KNEE.format(name="angle"), "delta")
+
+    @classmethod
+    def names(cls, mech):
+        return [d.name for d in mech.drivers]
 
     def __init__(self, mech: Mechanism, name: str):
         d = next(x for x in mech.drivers if x.name == name)
@@ -122,6 +129,13 @@ class PointAngleDriver(Driver):
     def _vectors(self, bk):
         v = bk.position(self.vertex)
         return bk.position(self.p1) - v, bk.position(self.p2) - v
+
+    def expression(self, frames, q):
+        import casadi as ca
+
+        v = frames[self.vertex].p
+        u, w = frames[self.p1].p - v, frames[self.p2].p - v
+        return ca.atan2(ca.norm_2(ca.cross(u, w)), ca.dot(u, w))
 
     def value(self, bk):
         u, w = self._vectors(bk)
@@ -150,6 +164,87 @@ class PointAngleDriver(Driver):
         return angle, -g.sum(axis=1)
 
 
+@register_driver
+class JointDriver(Driver):
+    """The coordinate of a one-degree-of-freedom joint (revolute, continuous, prismatic)."""
+
+    kind = "joint"
+    example = (_KNEE.format(name="joint"), "knee")
+
+    @classmethod
+    def names(cls, mech):
+        return [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]
+
+    def __init__(self, mech: Mechanism, joint: str):
+        js = mech.pinocchio.joints[joint]
+        j = mech.joint(joint)
+        self.name = joint
+        self.idx_q, self.idx_v = js.idx_q, js.idx_v
+        self.unit = "m" if j.type == "prismatic" else "rad"
+        lo = j.lower if j.lower is not None else (-np.pi if self.unit == "rad" else -np.inf)
+        hi = j.upper if j.upper is not None else (np.pi if self.unit == "rad" else np.inf)
+        self.range = (lo, hi)
+        self._e = np.zeros(mech.pinocchio.model.nv)
+        self._e[self.idx_v] = 1.0
+
+    def value(self, bk):
+        return bk.Q[:, self.idx_q].copy()
+
+    def jacobian(self, bk):
+        return np.broadcast_to(self._e, (bk.Q.shape[0], self._e.shape[0]))
+
+    def expression(self, frames, q):
+        return q[self.idx_q]
+
+
+@register_driver
+class FlexionDriver(Driver):
+    """Anatomical Grood-Suntay flexion alpha = atan2(r21, r22) (seed 000 Eq. 2.18) of
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`), whichever bone is fixed;
+    the same on both sides."""
+
+    kind = "flexion"
+    example = (_KNEE.format(name="flexion"), "flexion")
+
+    @classmethod
+    def names(cls, mech):
+        return list(FLEXION_NAMES)
+
+    def __init__(self, mech: Mechanism, name: str = "flexion"):
+        an = mech.anatomy
+        self.name = name
+        self.tibia, self.femur = an.tibia, an.femur
+        self.A_tibia, self.A_femur = an.A_tibia, an.A_femur
+        self.oriented = (self.tibia, self.femur)
+        self.range = (-np.pi, np.pi)
+
+    def _R(self, bk):
+        Mt = bk.rotation(self.tibia) @ self.A_tibia  # world rotation of the tibia's anatomical frame
+        Mf = bk.rotation(self.femur) @ self.A_femur
+        return Mt, np.einsum("nji,njk->nik", Mt, Mf)
+
+    def value(self, bk):
+        _, R = self._R(bk)
+        return flexion_alpha(R)
+
+    def expression(self, frames, q):
+        import casadi as ca
+
+        Mt = frames[self.tibia].R @ ca.DM(self.A_tibia)
+        Mf = frames[self.femur].R @ ca.DM(self.A_femur)
+        return flexion_alpha(Mt.T @ Mf)
+
+    def jacobian(self, bk):
+        Mt, R = self._R(bk)
+        # femur's angular velocity relative to the tibia, in the tibia's anatomical frame, (N, 3, nv)
+        W = np.einsum("nji,njv->niv", Mt, bk.angular_jacobian(self.femur) - bk.angular_jacobian(self.tibia))
+        # dR = [w]x R: dR[1,0] = w_z R00 - w_x R20, dR[1,1] = w_z R01 - w_x R21
+        d10 = R[:, 0, 0, None] * W[:, 2] - R[:, 2, 0, None] * W[:, 0]
+        d11 = R[:, 0, 1, None] * W[:, 2] - R[:, 2, 1, None] * W[:, 0]
+        r10, r11 = R[:, 1, 0, None], R[:, 1, 1, None]
+        return (r11 * d10 - r10 * d11) / (r10 * r10 + r11 * r11)
+
+
 def _cross(u, w):
     """Row-wise cross product of (N, 3) arrays (faster than ``np.cross`` for small N)."""
     out = np.empty_like(u)
@@ -161,17 +256,13 @@ def _cross(u, w):
 
 def available_drivers(mech: Mechanism) -> list[str]:
     """Names ``make_driver`` accepts for this mechanism."""
-    joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]
-    return [d.name for d in mech.drivers] + joints + list(FLEXION_NAMES)
+    return [n for cls in DRIVER_KINDS for n in cls.names(mech)]
 
 
 def make_driver(mech: Mechanism, name: str) -> Driver:
-    """The driver called ``name``: a ``<driver>`` of the file, a 1-DoF joint, or 'flexion'/'alpha'."""
-    if any(d.name == name for d in mech.drivers):
-        return PointAngleDriver(mech, name)
-    js = mech.pinocchio.joints.get(name)
-    if js is not None and js.nv == 1 and js.nq == 1:
-        return JointDriver(mech, name)
-    if name in FLEXION_NAMES:
-        return FlexionDriver(mech, name)
+    """The driver called ``name``: a ``<driver>`` of the file, a 1-DoF joint, or 'flexion'/'alpha'
+    (the first registered kind that has the name)."""
+    for cls in DRIVER_KINDS:
+        if name in cls.names(mech):
+            return cls(mech, name)
     raise UnknownNameError("driver", name, available_drivers(mech))

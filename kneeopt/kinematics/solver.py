@@ -28,7 +28,7 @@ import pinocchio as pin
 from ..errors import InfeasiblePoseError, UnknownNameError
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit, to_display
-from .closures import SpherePlaneTerm, check_contact_sides, closure_terms
+from .closures import check_contact_sides, closure_terms
 from .drivers import Driver, make_driver
 from .state import BatchKinematics
 
@@ -144,7 +144,7 @@ class ClosedLoopSolver:
                  driver_tol: float = 1e-12, max_iterations: int = 30, max_jump: float = 0.5):
         self.mech = mech
         self.terms = closure_terms(mech)
-        self._contacts = any(isinstance(t, SpherePlaneTerm) for t in self.terms)
+        self._contacts = any(t.checked for t in self.terms)
         self.m = sum(t.size for t in self.terms)
         self.driver: Driver | None = make_driver(mech, driver) if isinstance(driver, str) else driver
         users = list(self.terms) + ([self.driver] if self.driver is not None else [])

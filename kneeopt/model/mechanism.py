@@ -20,9 +20,9 @@ import numpy as np
 from ..anatomy import Anatomy, assumed_anatomy
 from ..errors import ModelError, UnknownNameError
 from ..units import display_unit, from_display, to_display
+from .kinds import CLOSURE_KINDS, AngleDriver, Closure  # noqa: F401  (the kinds' data, re-exported)
 
 JOINT_TYPES = ("fixed", "revolute", "continuous", "prismatic", "spherical", "floating")
-CLOSURE_KINDS = ("coincident", "distance", "sphere_plane")
 
 
 @dataclass(frozen=True)
@@ -91,44 +91,10 @@ class Point:
 
 
 @dataclass(frozen=True)
-class Closure:
-    """A loop-closing constraint.
-
-    kind 'coincident': ``point1`` and ``point2`` coincide (3 equations).
-    kind 'distance': ``|point1 - point2| = length`` (1 equation), ``length`` a parameter name.
-    kind 'sphere_plane': the sphere centred at ``point1`` with radius parameter ``radius``
-    touches the plane through ``point2`` with unit ``normal`` (in ``point2``'s body frame)
-    on the normal's side (1 equation, evaluated with coal).
-    """
-
-    name: str
-    kind: str
-    point1: str
-    point2: str
-    length: str | None = None
-    radius: str | None = None
-    normal: tuple[float, float, float] | None = None
-
-    @property
-    def size(self) -> int:
-        return 3 if self.kind == "coincident" else 1
-
-
-@dataclass(frozen=True)
 class Probe:
     """A length that is only measured (an SPS ligament): the distance between two points."""
 
     name: str
-    point1: str
-    point2: str
-
-
-@dataclass(frozen=True)
-class AngleDriver:
-    """A driver: the angle at ``vertex`` between ``vertex->point1`` and ``vertex->point2`` [rad]."""
-
-    name: str
-    vertex: str
     point1: str
     point2: str
 

@@ -20,11 +20,9 @@ import numpy as np
 
 from ..anatomy import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
 from ..errors import AnatomyWarning, ModelError
+from .kinds import CLOSURE_SPECS, DRIVER_SPECS, AngleDriver, Closure
 from .mechanism import (
-    CLOSURE_KINDS,
     JOINT_TYPES,
-    AngleDriver,
-    Closure,
     Joint,
     Link,
     Mechanism,
@@ -264,6 +262,7 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
                 rd.fail(f"{attr}='{pn}' is not a point; points: {', '.join(sorted(point_names))}", el)
             return pn
 
+        cx = _SpecContext(rd, need_point, add_param, joints)
         names_used: set[str] = set()
         for el in kel.findall("closure"):
             cname = rd.attr(el, "name")
@@ -271,28 +270,9 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
                 rd.fail(f"closure name '{cname}' is defined twice", el)
             names_used.add(cname)
             kind = rd.attr(el, "type")
-            if kind not in CLOSURE_KINDS:
-                rd.fail(f"closure type '{kind}' is not supported; valid: {', '.join(CLOSURE_KINDS)}", el)
-            if kind == "coincident":
-                closures.append(Closure(cname, kind, need_point(el, "point1"), need_point(el, "point2")))
-            elif kind == "distance":
-                p1, p2 = need_point(el, "point1"), need_point(el, "point2")
-                length = rd.floats(el, "length", 1)[0]
-                if length <= 0:
-                    rd.fail(f"length={length} must be positive", el)
-                lp = add_param(el.get("param", cname), length, "m", el, f"length of {cname}")
-                closures.append(Closure(cname, kind, p1, p2, length=lp))
-            else:
-                c, pp = need_point(el, "sphere"), need_point(el, "plane_point")
-                radius = rd.floats(el, "radius", 1)[0]
-                if radius <= 0:
-                    rd.fail(f"radius={radius} must be positive", el)
-                normal = np.array(rd.floats(el, "normal", 3))
-                if np.linalg.norm(normal) < 1e-12:
-                    rd.fail("normal must not be zero", el)
-                normal = tuple(float(v) for v in normal / np.linalg.norm(normal))
-                rp = add_param(el.get("radius_param", f"{cname}_radius"), radius, "m", el, f"sphere radius of {cname}")
-                closures.append(Closure(cname, kind, c, pp, radius=rp, normal=normal))
+            if kind not in CLOSURE_SPECS:
+                rd.fail(f"closure type '{kind}' is not supported; valid: {', '.join(CLOSURE_SPECS)}", el)
+            closures.append(CLOSURE_SPECS[kind].parse(el, cx, cname))
         for el in kel.findall("probe"):
             pname = rd.attr(el, "name")
             if pname in names_used:
@@ -305,9 +285,10 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
                 rd.fail(f"name '{dname}' is already used", el)
             names_used.add(dname)
             dtype = el.get("type", "angle")
-            if dtype != "angle":
-                rd.fail(f"driver type '{dtype}' is not supported; valid: angle (joint coordinates and 'flexion' are built in)", el)
-            drivers.append(AngleDriver(dname, need_point(el, "vertex"), need_point(el, "point1"), need_point(el, "point2")))
+            if dtype not in DRIVER_SPECS:
+                rd.fail(f"driver type '{dtype}' is not supported; valid: {', '.join(DRIVER_SPECS)} "
+                        "(joint coordinates and 'flexion' are built in)", el)
+            drivers.append(DRIVER_SPECS[dtype].parse(el, cx, dname))
         for j in ordered:
             if j.pivot:
                 pp, cp = j.pivot
@@ -422,6 +403,57 @@ def _fmt(v: float) -> str:
     return format(float(v), ".15g") if v != 0 else "0"  # 15 digits: 16.1 mm reads 0.0161, not 0.016100000000000003
 
 
+def _attributes(items) -> str:
+    """`` key="value"`` for each (key, value) of a kind's spec: numbers in 15 digits, tuples space-separated."""
+    out = []
+    for k, v in items:
+        if isinstance(v, str):
+            text = v
+        elif isinstance(v, (tuple, list, np.ndarray)):
+            text = " ".join(_fmt(x) for x in v)
+        else:
+            text = _fmt(v)
+        out.append(f' {k}="{text}"')
+    return "".join(out)
+
+
+class _SpecContext:
+    """What a closure or driver spec (:mod:`kneeopt.model.kinds`) may ask the loader for."""
+
+    def __init__(self, rd, need_point, add_param, joints):
+        self._rd, self._need_point, self._add_param, self._joints = rd, need_point, add_param, joints
+
+    def fail(self, message, el):
+        self._rd.fail(message, el)
+
+    def floats(self, el, attr, n):
+        if n is not None:
+            return self._rd.floats(el, attr, n)
+        raw = self._rd.attr(el, attr)
+        try:
+            vals = tuple(float(s) for s in raw.split())
+        except ValueError:
+            self._rd.fail(f"attribute {attr}='{raw}' is not a list of numbers", el)
+        if not all(math.isfinite(v) for v in vals):
+            self._rd.fail(f"attribute {attr}='{raw}' is not finite", el)
+        return vals
+
+    def attr(self, el, name):
+        return self._rd.attr(el, name)
+
+    def point(self, el, attr):
+        return self._need_point(el, attr)
+
+    def joint(self, el, attr):
+        jn = self._rd.attr(el, attr)
+        if jn not in self._joints:
+            self._rd.fail(f"{attr}='{jn}' is not a joint; joints: {', '.join(self._joints)}", el)
+        return self._joints[jn]
+
+    def parameter(self, el, name, value, unit, description):
+        return self._add_param(name, value, unit, el, description)
+
+
 def mechanism_to_urdf(mech: Mechanism) -> str:
     """The mechanism as URDF text with its closures; ``parse_mechanism`` of it gives the same mechanism."""
     out = io.StringIO()
@@ -460,19 +492,11 @@ def mechanism_to_urdf(mech: Mechanism) -> str:
         prefix = p.params[0][:-2]
         out.write(f'    <point name="{p.name}" link="{p.link}" xyz="{" ".join(_fmt(v) for v in xyz)}" param="{prefix}"/>\n')
     for c in mech.closures:
-        if c.kind == "coincident":
-            out.write(f'    <closure name="{c.name}" type="coincident" point1="{c.point1}" point2="{c.point2}"/>\n')
-        elif c.kind == "distance":
-            out.write(f'    <closure name="{c.name}" type="distance" point1="{c.point1}" point2="{c.point2}" '
-                      f'length="{_fmt(mech.value(c.length))}" param="{c.length}"/>\n')
-        else:
-            out.write(f'    <closure name="{c.name}" type="sphere_plane" sphere="{c.point1}" plane_point="{c.point2}" '
-                      f'radius="{_fmt(mech.value(c.radius))}" radius_param="{c.radius}" '
-                      f'normal="{" ".join(_fmt(v) for v in c.normal)}"/>\n')
+        out.write(f'    <closure name="{c.name}" type="{c.kind}"{_attributes(CLOSURE_SPECS[c.kind].attributes(c, mech))}/>\n')
     for p in mech.probes:
         out.write(f'    <probe name="{p.name}" point1="{p.point1}" point2="{p.point2}"/>\n')
     for d in mech.drivers:
-        out.write(f'    <driver name="{d.name}" type="angle" vertex="{d.vertex}" point1="{d.point1}" point2="{d.point2}"/>\n')
+        out.write(f'    <driver name="{d.name}" type="angle"{_attributes(DRIVER_SPECS["angle"].attributes(d, mech))}/>\n')
     out.write("  </kneeopt>\n</robot>\n")
     return out.getvalue()
 

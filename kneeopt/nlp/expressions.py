@@ -1,9 +1,10 @@
 """Closures, drivers and probes of a mechanism as CasADi expressions of twin placements.
 
-The same equations as :mod:`kneeopt.kinematics.closures` and
-:mod:`kneeopt.kinematics.drivers` (which evaluate them with Pinocchio and coal),
-written once more over :class:`~kneeopt.nlp.twin.Placement` objects so that they
-can enter an NLP. Lengths are returned in metres, angles in radians.
+Closures and drivers are not written here: each kind's class in
+:mod:`kneeopt.kinematics.closures` / :mod:`kneeopt.kinematics.drivers` holds both its
+numpy form (Pinocchio, coal) and its CasADi form over :class:`~kneeopt.nlp.twin.Placement`
+objects; these functions reach them through the registries. Lengths are returned in
+metres, angles in radians.
 """
 
 from __future__ import annotations
@@ -11,24 +12,17 @@ from __future__ import annotations
 import casadi as ca
 
 from ..anatomy import SIDE_SIGNS
-from ..errors import UnknownNameError
-from ..kinematics.drivers import FLEXION_NAMES
+from ..kinematics.closures import closure_term
+from ..kinematics.drivers import flexion_alpha, make_driver
 from ..model.mechanism import Closure, Mechanism
 from .twin import Placement
 
 
-def closure_expression(mech: Mechanism, c: Closure, frames: dict[str, Placement], theta, index) -> object:
-    """Residual of one closure [m]: 3 rows (coincident) or 1 row (distance, sphere_plane)."""
-    p1, p2 = frames[c.point1].p, frames[c.point2].p
-    if c.kind == "coincident":
-        return p1 - p2
-    if c.kind == "distance":
-        d = p1 - p2
-        return ca.sqrt(ca.dot(d, d)) - theta[index(c.length)]
-    # sphere on plane: signed distance of the sphere centre from the plane, minus the radius
-    plane_link = mech.point(c.point2).link
-    n = frames[plane_link].R @ ca.DM(c.normal)
-    return ca.dot(n, p1 - p2) - theta[index(c.radius)]
+def closure_expression(mech: Mechanism, c: Closure, frames: dict[str, Placement], theta, index, q=None) -> object:
+    """Residual of one closure [its term's unit: m, or rad for a coupling of revolute joints]: the
+    CasADi form of its registered kind (:data:`kneeopt.kinematics.closures.CLOSURE_TERMS`).
+    ``q`` (nq): the configuration, needed by kinds that read coordinates (coupling)."""
+    return closure_term(c, mech).expression(frames, theta, index, q)
 
 
 def relative_pose(frames: dict[str, Placement], fixed: str, moving: str) -> Placement:
@@ -44,28 +38,12 @@ def anatomical_pose(frames: dict[str, Placement], anatomy) -> Placement:
     return Placement(At.T @ T.R @ Af, At.T @ T.p)
 
 
-def driver_expression(mech: Mechanism, name: str, frames: dict[str, Placement], q, pin_joints) -> tuple[object, str]:
-    """Value of the driver called ``name`` and its unit ('rad' or 'm').
-
-    Same names as :func:`kneeopt.kinematics.drivers.make_driver`: a ``<driver>`` of the
-    file (angle at a vertex), a one-coordinate joint, or 'flexion'/'alpha' (the anatomical
-    Grood-Suntay alpha, :func:`anatomical_pose`).
-    """
-    for d in mech.drivers:
-        if d.name == name:
-            v = frames[d.vertex].p
-            u = frames[d.point1].p - v
-            w = frames[d.point2].p - v
-            return ca.atan2(ca.norm_2(ca.cross(u, w)), ca.dot(u, w)), "rad"
-    js = pin_joints.get(name)
-    if js is not None and js.nq == 1 and js.nv == 1:
-        unit = "m" if mech.joint(name).type == "prismatic" else "rad"
-        return q[js.idx_q], unit
-    if name in FLEXION_NAMES:
-        R = anatomical_pose(frames, mech.anatomy).R
-        return ca.atan2(R[1, 0], R[1, 1]), "rad"
-    valid = [d.name for d in mech.drivers] + [n for n, s in pin_joints.items() if s.nq == 1 and s.nv == 1]
-    raise UnknownNameError("driver", name, valid + list(FLEXION_NAMES))
+def driver_expression(mech: Mechanism, name: str, frames: dict[str, Placement], q, pin_joints=None) -> tuple[object, str]:
+    """Value of the driver called ``name`` and its unit ('rad' or 'm'): the CasADi form of the
+    driver :func:`kneeopt.kinematics.drivers.make_driver` gives (a ``<driver>`` of the file, a
+    one-coordinate joint, or 'flexion'/'alpha', the anatomical Grood-Suntay alpha)."""
+    d = make_driver(mech, name)
+    return d.expression(frames, q), d.unit
 
 
 def probe_length(mech: Mechanism, name: str, frames: dict[str, Placement]):
@@ -85,7 +63,7 @@ def grood_suntay_expressions(T: Placement, side: str = "right") -> dict[str, obj
     R, p = T.R, T.p
     s = SIDE_SIGNS[side]
     return {
-        "alpha": ca.atan2(R[1, 0], R[1, 1]),
+        "alpha": flexion_alpha(R),
         "beta": s[1] * ca.atan2(R[1, 2], ca.sqrt(R[1, 0] ** 2 + R[1, 1] ** 2)),
         "gamma": s[2] * ca.atan2(-R[0, 2], R[2, 2]),
         "px": p[0],

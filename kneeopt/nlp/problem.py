@@ -30,9 +30,10 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DataError, SolverError, UnknownNameError
+from ..kinematics.closures import closure_term
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit
-from .expressions import closure_expression, driver_expression, probe_length, relative_pose
+from .expressions import driver_expression, probe_length, relative_pose
 from .terms import ResidualTerm
 from .twin import CasadiTwin
 
@@ -499,14 +500,15 @@ def build_nlp(problem: Problem) -> BuiltNLP:
     # hard constraints
     g_rows, g_names = [], []
     pin_joints = mech.pinocchio.joints
+    closure_terms = [closure_term(c, mech) for c in mech.closures] if problem.closures else []
     for k, smp in enumerate(problem.samples):
         frames = ctx.frames(k)
         rows, names = [], []
-        if problem.closures:
-            for c in mech.closures:
-                e = closure_expression(mech, c, frames, theta, twin.index) / MM
-                rows.append(e)
-                names += [f"s{k}.{c.name}[{a}] [mm]" for a in range(e.numel())] if e.numel() > 1 else [f"s{k}.{c.name} [mm]"]
+        for t in closure_terms:
+            e = t.expression(frames, theta, twin.index, configurations[k]) / (MM if t.unit == "m" else 1.0)
+            rows.append(e)
+            u = "mm" if t.unit == "m" else t.unit
+            names += [f"s{k}.{t.name}[{a}] [{u}]" for a in range(e.numel())] if e.numel() > 1 else [f"s{k}.{t.name} [{u}]"]
         if problem.driver is not None and smp.driver_value is not None:
             v, unit = driver_expression(mech, problem.driver, frames, configurations[k], pin_joints)
             scale = MM if unit == "m" else 1.0

@@ -24,9 +24,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..kinematics.closures import closure_term
 from ..units import DEG, MM, to_display
 from .estimation import EstimationSpec, initial_configurations
-from .expressions import anatomical_grood_suntay, closure_expression, driver_expression
+from .expressions import anatomical_grood_suntay, driver_expression
 from .terms import GS_UNITS
 from .twin import CasadiTwin
 
@@ -107,11 +108,13 @@ def sensitivity_matrix(spec: EstimationSpec, Q: np.ndarray, ranges: dict):
     values = spec.driver_values()
     blocks, out_names = [], []
     dx = ca.SX.sym("dx", twin.nv)
+    terms = [closure_term(c, mech) for c in mech.closures]
     th0 = np.array([to_display(mech.value(n), mech.parameter(n).unit) for n in names])
     for i in range(n_s):
-        frames = twin.placements(twin.chart(Q[i], dx), theta)
-        c = [closure_expression(mech, cl, frames, theta, twin.index) / MM for cl in mech.closures]
-        v, unit = driver_expression(mech, spec.driver, frames, twin.chart(Q[i], dx), mech.pinocchio.joints)
+        q = twin.chart(Q[i], dx)
+        frames = twin.placements(q, theta)
+        c = [t.expression(frames, theta, twin.index, q) / (MM if t.unit == "m" else 1.0) for t in terms]
+        v, unit = driver_expression(mech, spec.driver, frames, q, mech.pinocchio.joints)
         c.append((v - values[i]) / (MM if unit == "m" else 1.0))
         c = ca.vertcat(*c)
         gs = anatomical_grood_suntay(frames, mech.anatomy)

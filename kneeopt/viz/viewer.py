@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KneeoptError
+from ..model.kinds import CLOSURE_SPECS, Contact, Segment
 from ..model.mechanism import Mechanism
 from ..motion import Motion
 from .placements import Placements, placements_from_configurations, placements_from_motion
@@ -291,10 +292,10 @@ class Viewer:
         pts = self._world_points()
         arrays = list(pts.values()) + [T[:, :3, 3] for T in self.placements.links.values()]
         P = np.concatenate([a.reshape(-1, 3) for a in arrays])
-        for c in self.mech.closures:
-            if c.kind == "sphere_plane" and c.point1 in pts:
-                r = self.mech.value(c.radius)
-                P = np.concatenate([P, pts[c.point1] + r, pts[c.point1] - r])
+        for c in _drawings(self.mech, Contact):
+            if c.sphere_point in pts:
+                r = c.radius
+                P = np.concatenate([P, pts[c.sphere_point] + r, pts[c.sphere_point] - r])
         self._extent.append(P)
         span = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0)))
         return max(span, 0.01)
@@ -379,25 +380,22 @@ class Viewer:
             if role in ("fixed", "moving"):
                 self._draw_axes(f"{base}/frame", np.eye(4))
         # articular contacts
-        for c in mech.closures:
-            if c.kind != "sphere_plane":
-                continue
-            p1, p2 = mech.point(c.point1), mech.point(c.point2)
+        for c in _drawings(mech, Contact):
+            p1, p2 = mech.point(c.sphere_point), mech.point(c.plane_point)
             if p1.link in pl.links:
                 path = f"{ROOT}/bodies/{p1.link}/contacts/{c.name}_sphere"
-                self.set_object(path, g.Sphere(mech.value(c.radius)), self._material(st.moving_bone, 0.8))
+                self.set_object(path, g.Sphere(c.radius), self._material(st.moving_bone, 0.8))
                 self.set_transform(path, _translate(mech.point_xyz(p1.name)))
             if p2.link in pl.links:
                 path = f"{ROOT}/bodies/{p2.link}/contacts/{c.name}_plane"
-                R = 1.5 * mech.value(c.radius)
+                R = 1.5 * c.radius
                 self.set_object(path, g.Cylinder(1.0, radius=1.0), self._material(st.contact, 0.6))
                 T = _translate(mech.point_xyz(p2.name)) @ _rotation_y_to(c.normal)
                 T[:3, :3] = T[:3, :3] @ np.diag([R, 0.02 * R, R])
                 T[:3, 3] -= 0.01 * R * np.asarray(c.normal)
                 self.set_transform(path, T)
         # links and ligaments between points
-        segments = [(c.name, c.point1, c.point2, self.mech.value(c.length), "links")
-                    for c in mech.closures if c.kind == "distance"]
+        segments = [(c.name, c.point1, c.point2, c.length, "links") for c in _drawings(mech, Segment)]
         segments += [(p.name, p.point1, p.point2, None, "ligaments") for p in mech.probes]
         self.lengths: dict[str, np.ndarray] = {}
         for name, a, b, L0, group in segments:
@@ -738,3 +736,8 @@ def _mesh_geometry(mesh, source: str | None, notes: list):
         sc = np.broadcast_to(np.asarray(mesh.scale, dtype=float), (3,))
         T[:3, :3] = np.diag(sc)
     return cls.from_file(str(p)), T
+
+
+def _drawings(mech: Mechanism, kind) -> list:
+    """What the closures' specs ask to be drawn (:meth:`kneeopt.model.kinds.ClosureSpec.drawings`), of one type."""
+    return [d for c in mech.closures for d in CLOSURE_SPECS[c.kind].drawings(c, mech) if isinstance(d, kind)]
