@@ -157,3 +157,11 @@ def test_nlp_holds_the_couplings():
     assert abs(q[js["knee"].idx_q] - 1.3) < 1e-9
     assert abs(q[js["ap"].idx_q] - CubicSpline(X_KNOTS, Y_KNOTS, bc_type="natural")(1.3)) < 1e-10
     assert abs(q[js["pd"].idx_q] - np.polyval(POLY[::-1], 1.3)) < 1e-10
+
+
+def test_export_keeps_every_digit_of_the_data():
+    y = tuple(float(v) for v in np.array(Y_KNOTS) + 1e-3 / 3)  # 17 significant digits
+    text = KNEE.replace(f'y="{" ".join(map(str, Y_KNOTS))}"', f'y="{" ".join(repr(v) for v in y)}"')
+    mech = parse_mechanism(text, "k.urdf")
+    assert mech.closure("ap_of_flexion").values[len(X_KNOTS):] == y
+    assert mech.same_as(parse_mechanism(mechanism_to_urdf(mech), "k2.urdf")) == []

@@ -28,6 +28,7 @@ from kneeopt.kinematics.drivers import DRIVER_KINDS, make_driver
 from kneeopt.kinematics.state import BatchKinematics
 from kneeopt.model import load_mechanism, parse_mechanism
 from kneeopt.model.kinds import CLOSURE_SPECS, DRIVER_SPECS
+from kneeopt.model.urdf import mechanism_to_urdf
 from kneeopt.nlp.twin import CasadiTwin
 
 N_CONFIGURATIONS = 4
@@ -94,6 +95,7 @@ def _check(mech, make, build, rng, label):
     bk = BatchKinematics(mech, obj.frames, obj.oriented)
     value, jac = obj.value_and_jacobian(bk.update(Q, jacobians=True))
     value = np.asarray(value).reshape(len(Q), -1)
+    assert value.shape[1] == getattr(obj, "size", 1), f"{label}: {value.shape[1]} rows"
     jac = np.asarray(jac).reshape(len(Q), value.shape[1], -1)
     f, twin = _casadi_forms(mech, build)
     theta = twin.theta0()
@@ -130,6 +132,16 @@ def test_every_closure_kind_has_a_spec_and_an_example():
     for kind, cls in CLOSURE_TERMS.items():
         mech = parse_mechanism(cls.example, f"{kind} example")
         assert any(c.kind == kind for c in mech.closures), f"the example of '{kind}' has no closure of that kind"
+
+
+@pytest.mark.parametrize("kind", sorted(CLOSURE_TERMS))
+def test_closure_kind_file_round_trip(kind, rng):
+    """The spec writes back what it read: the example, with random parameter values, through the exporter."""
+    mech = _randomised(parse_mechanism(CLOSURE_TERMS[kind].example, f"{kind} example"), rng)
+    again = parse_mechanism(mechanism_to_urdf(mech), "again")
+    assert mech.same_as(again) == []
+    for c in mech.closures:
+        assert closure_term(c, mech).size == c.size
 
 
 @pytest.mark.parametrize("kind", sorted(CLOSURE_TERMS))

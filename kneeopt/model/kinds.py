@@ -166,6 +166,12 @@ def register_closure_spec(cls):
     return cls
 
 
+def _exact(v: float) -> str:
+    """``v`` in 15 digits when that reads back as ``v``, else in 17 (every float reads back)."""
+    t = format(float(v), ".15g")
+    return t if float(t) == float(v) else repr(float(v))
+
+
 def _positive(cx, el, attr):
     v = cx.floats(el, attr, 1)[0]
     if v <= 0:
@@ -224,15 +230,18 @@ class SpherePlaneSpec(ClosureSpec):
         c, pp = cx.point(el, "sphere"), cx.point(el, "plane_point")
         radius = _positive(cx, el, "radius")
         normal = np.array(cx.floats(el, "normal", 3))
-        if np.linalg.norm(normal) < 1e-12:
+        nrm = float(np.linalg.norm(normal))
+        if nrm < 1e-12:
             cx.fail("normal must not be zero", el)
-        normal = tuple(float(v) for v in normal / np.linalg.norm(normal))
+        if abs(nrm - 1.0) > 1e-15:  # a unit normal written back (17 digits) reads as itself
+            normal = normal / nrm
+        normal = tuple(float(v) for v in normal)
         rp = cx.parameter(el, el.get("radius_param", f"{name}_radius"), radius, "m", f"sphere radius of {name}")
         return Closure(name, self.kind, (("point1", c), ("point2", pp), ("radius", rp), ("normal", normal)))
 
     def attributes(self, c, mech):
         return [("sphere", c.point1), ("plane_point", c.point2), ("radius", mech.value(c.radius)),
-                ("radius_param", c.radius), ("normal", tuple(c.normal))]
+                ("radius_param", c.radius), ("normal", " ".join(_exact(v) for v in c.normal))]
 
     def drawings(self, c, mech):
         return [Contact(c.name, c.point1, mech.value(c.radius), c.point2, tuple(c.normal))]
@@ -294,15 +303,15 @@ class CouplingSpec(ClosureSpec):
 
     def attributes(self, c, mech):
         out = [("joint", c.joint), ("driver", c.driver), ("function", c.function)]
-        v = c.values
+        v = [_exact(x) for x in c.values]  # data, written so that it reads back exactly
         if c.function == "constant":
             return out + [("value", v[0])]
         if c.function == "linear":
             return out + [("slope", v[1]), ("intercept", v[0])]
         if c.function == "polynomial":
-            return out + [("coefficients", tuple(v))]
+            return out + [("coefficients", " ".join(v))]
         n = len(v) // 2
-        return out + [("x", tuple(v[:n])), ("y", tuple(v[n:]))]
+        return out + [("x", " ".join(v[:n])), ("y", " ".join(v[n:]))]
 
 
 # --------------------------------------------------------------------------- drivers
