@@ -183,3 +183,31 @@ def test_driver_kind_contract(kind, rng):
         assert type(d) is cls
         _check(mech, lambda m, n=dname: make_driver(m, n),
                lambda frames, th, index, q, d=d: d.expression(frames, q), rng, f"{mech.name}:{dname} ({kind})")
+
+
+def test_flexion_is_one_formula_everywhere(rng):
+    """The flexion driver (numpy, CasADi), the Grood-Suntay alpha of the NLP terms and that of
+    motions (:meth:`kneeopt.anatomy.Anatomy.grood_suntay`) agree, with non-identity bone axes."""
+    from kneeopt.kinematics.drivers import FlexionDriver
+    from kneeopt.kinematics.state import Kinematics
+    from kneeopt.nlp.expressions import anatomical_grood_suntay
+
+    text, name = FlexionDriver.example
+    mech = _randomised(parse_mechanism(text, "flexion example"), rng)
+    assert not mech.anatomy.is_identity("tibia")
+    d = make_driver(mech, name)
+    Q = _configurations(mech, rng)
+    numpy_alpha = d.value(BatchKinematics(mech, d.frames, d.oriented).update(Q, jacobians=False))
+    kin = Kinematics(mech)
+    poses = np.array([kin.update(q, jacobians=False).relative_pose() for q in Q])
+    motion_alpha = mech.anatomy.grood_suntay(poses, mech.fixed_link, mech.moving_link)[:, 0]
+    twin = CasadiTwin(mech)
+    q = ca.SX.sym("q", twin.nq)
+    frames = twin.placements(q, twin.theta0())
+    f = ca.Function("a", [q], [d.expression(frames, q), anatomical_grood_suntay(frames, mech.anatomy)["alpha"]])
+    for i, qi in enumerate(Q):
+        a_driver, a_terms = (float(v) for v in f(qi))
+        assert abs(a_driver - numpy_alpha[i]) < 1e-12
+        assert abs(a_terms - numpy_alpha[i]) < 1e-12
+        assert abs(motion_alpha[i] - numpy_alpha[i]) < 1e-12
+    assert np.ptp(numpy_alpha) > 0.1  # the configurations move the knee
