@@ -690,3 +690,115 @@ def test_loader_keeps_limits_and_normalises_vectors():
     # the moving link defaults to the only other link
     no_kn = parse_mechanism(doc().split("<kneeopt")[0] + "</robot>", "ok.urdf")
     assert no_kn.fixed_link == "femur" and no_kn.moving_link == "tibia"
+
+
+def test_loader_defaults_of_origin_and_axis():
+    m = parse_mechanism(BASE.replace('<axis xyz="0 0 2"/>', '<origin rpy="0.1 0.2 0.3"/>').format(limit="", extra=""),
+                        "ok.urdf")
+    assert m.joint("knee").axis == (1.0, 0.0, 0.0)  # URDF's default axis
+    assert [m.value(f"knee_origin_{k}") for k in ("x", "y", "z")] == [0.0, 0.0, 0.0]
+    assert [m.value(f"knee_origin_{k}") for k in ("roll", "pitch", "yaw")] == [0.1, 0.2, 0.3]
+    m = parse_mechanism(BASE.replace('<axis xyz="0 0 2"/>', '<origin xyz="0.01 0.02 0.03"/>').format(limit="", extra=""),
+                        "ok.urdf")
+    assert [m.value(f"knee_origin_{k}") for k in ("roll", "pitch", "yaw")] == [0.0, 0.0, 0.0]
+    assert [m.value(f"knee_origin_{k}") for k in ("x", "y", "z")] == [0.01, 0.02, 0.03]
+
+
+def test_loader_refuses_negative_radius_and_an_unnamed_moving_link():
+    with pytest.raises(KneeoptError, match="radius=-0.01 must be positive"):
+        parse_mechanism(doc(extra='<closure name="c" type="sphere_plane" sphere="A" plane_point="B" radius="-0.01" '
+                                  'normal="0 1 0"/>'), "bad.urdf")
+    three = doc().split("<kneeopt")[0].replace('<link name="tibia"/>', '<link name="tibia"/><link name="pad"/>')
+    three = three.replace("</joint>", '</joint><joint name="s" type="fixed"><parent link="tibia"/><child link="pad"/></joint>')
+    with pytest.raises(KneeoptError, match="say which link moves"):
+        parse_mechanism(three + "</robot>", "bad.urdf")
+
+
+def test_unknown_driver_lists_only_one_coordinate_joints():
+    mech = mixed()  # a floating joint 'free' (7 coordinates) and a prismatic 'slide'
+    twin = CasadiTwin(mech)
+    qs = ca.SX.sym("q", twin.nq)
+    frames = twin.placements(qs, twin.theta0())
+    with pytest.raises(UnknownNameError) as e:
+        driver_expression(mech, "nope", frames, qs, mech.pinocchio.joints)
+    valid = str(e.value).split("valid: ")[1].split(", ")
+    assert valid == ["ang", "slide", "flexion", "alpha"] == available_drivers(mech)
+    with pytest.raises(UnknownNameError):
+        make_driver(mech, "free")
+
+
+def test_terms_defaults_and_empty_residuals(knee):
+    mech, alphas, Q, poses, lengths = knee
+    target = lengths + 1.0 * MM
+    b = _built(knee, ProbeLengthTerm("x", target))
+    assert b.objective(b.x0) == pytest.approx(len(lengths) * 1.0, rel=1e-9)  # default weight 1 per mm
+    ref = Motion(poses, alphas, "flexion", "rad", "tibia", "femur")
+    b = _built(knee, GroodSuntayTerm(ref, {"beta": 1.0, "px": 1.0}))  # fixed offset: no extra variable
+    assert [v.kind for v in b.variables].count("auxiliary") == 0
+    assert set(b.rms_errors(b.x0)) == {"grood_suntay.beta", "grood_suntay.px"}
+    empty = _built(knee, GroodSuntayTerm(ref, {"beta": 0.0}))
+    assert empty.objective(empty.x0) == 0.0 and empty.rms_errors(empty.x0) == {}
+
+    class Ctx:
+        free_names: list = []
+
+    for out in (RegularisationTerm(1.0).build(Ctx()), GroodSuntayTerm(ref, {}).build(_FakeCtx(knee))):
+        assert out.residual.shape == (0, 1)
+
+
+class _FakeCtx:
+    def __init__(self, knee):
+        self.n_samples = len(knee[1])
+
+    def pose(self, i):
+        return grood_suntay_placement()
+
+
+def grood_suntay_placement():
+    return Placement(ca.SX.eye(3), ca.SX.zeros(3, 1))
+
+
+def test_regularisation_of_an_angle_is_per_degree(knee):
+    mech = knee[0]
+    b = _built(knee, RegularisationTerm(2.0), free=("a2_y",))
+    assert b.rms_errors(b.x0)["regularisation.deviation"]["unit"] == "mm"
+    roll = mech.value("knee_origin_roll")
+    for extra, unit in (((), "deg"), ((FreeParameter("a2_y", mech.value("a2_y") - MM, mech.value("a2_y") + MM),), "mm or deg")):
+        fps = [FreeParameter("knee_origin_roll", roll - 5 * DEG, roll + 5 * DEG), *extra]
+        b = build_nlp(Problem(mech, [Sample(q, a) for q, a in zip(knee[2], knee[1])], fps, [RegularisationTerm(2.0)],
+                              driver="flexion"))
+        x = b.start_point({"knee_origin_roll": roll + 1.5 * DEG})
+        assert b.objective(x) == pytest.approx(2.0 * 1.5 ** 2, rel=1e-9)  # 1.5 deg, not 1.5 deg in mm
+        assert b.rms_errors(x)["regularisation.deviation"]["unit"] == unit
+
+
+def test_multistart_progress_counts_every_start(knee, monkeypatch):
+    mech, free, lengths = _adjust_like(knee)
+    prob = Problem(mech, [Sample(q, free=False) for q in knee[2]], free, [ProbeLengthTerm("x", lengths)],
+                   closures=False, multistart=MultiStart(starts=2, seed=0))
+    b = build_nlp(prob)
+    monkeypatch.setattr(nlp_problem, "_run", _Fake([(1.0, "solved")] * 3))
+    calls = []
+    solve_nlp(b, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 3), (2, 3), (3, 3)]
+
+
+@pytest.mark.parametrize("vertex,p1,p2", [("P1", "T", "C1"), ("T", "C1", "U"), ("C1", "U", "T")])
+def test_point_angle_jacobian_with_every_point_moving(vertex, p1, p2, rng):
+    """The vertex and both arms on different links, so that each of the three gradients counts."""
+    from helpers import fd_jacobian_on_manifold
+
+    text = MIXED.replace("</kneeopt>", f'<driver name="ang2" type="angle" vertex="{vertex}" point1="{p1}" point2="{p2}"/></kneeopt>')
+    mech = parse_mechanism(text, "mixed")
+    d = make_driver(mech, "ang2")
+    bk = BatchKinematics(mech, d.frames)
+
+    def f(q):
+        return d.value(bk.update(q[None, :], jacobians=False))
+
+    for _ in range(5):
+        q = random_configuration(mech.model, rng, 0.5)
+        J = np.asarray(d.jacobian(bk.update(q[None, :])))[0]
+        Jfd = fd_jacobian_on_manifold(f, mech.model, q).reshape(-1)
+        assert np.abs(Jfd).max() > 0.05
+        np.testing.assert_allclose(J, Jfd, atol=1e-7 * np.abs(Jfd).max())

@@ -124,6 +124,7 @@ def test_track_stays_on_its_branch_and_ends_at_the_fold():
         assert np.sign(sol.q[1] - _elbow_between(sol.q[0])) == np.sign(start.q[1] - _elbow_between(0.0))
     lo, hi = path.intervals[0]
     assert values[first_gap - 1] <= hi < values[first_gap]
+    assert hi == pytest.approx(FOLD, abs=0.01 * np.pi / 180)
 
 
 def _elbow_between(t1):
@@ -147,3 +148,53 @@ def test_smooth_chain_flags_a_zig_zag():
     g2 = _smooth_chain(model, qa, np.array([[0.1], [0.2], [5.0], [0.4], [0.5]]), qb, ok2)
     assert g2.all()
     assert _smooth_chain(model, qa, Q[:1], qb, ok[:1]).all()  # too short to judge
+
+
+def _chain(steps):
+    q = np.concatenate([[0.0], np.cumsum(steps)])
+    return q[:1], q[1:-1, None], q[-1:]
+
+
+def test_smooth_chain_threshold_is_three_median_steps():
+    model = arm(L1).model
+    ok = np.ones(5, dtype=bool)
+    qa, Q, qb = _chain([0.1, 0.1, 0.1, 0.25, 0.1, 0.1])  # one step 2.5 times the median: kept
+    assert _smooth_chain(model, qa, Q, qb, ok).all()
+    qa, Q, qb = _chain([0.1, 0.1, 0.1, 0.35, 0.1, 0.1])  # 3.5 times: both ends of the step flagged
+    assert _smooth_chain(model, qa, Q, qb, ok).tolist() == [True, True, False, False, True]
+    qa, Q, qb = _chain([0.1, 0.1, 0.1, 0.1, 0.1, 0.5])  # the last step, to the anchor, is the long one
+    assert _smooth_chain(model, qa, Q, qb, ok).tolist() == [True, True, True, True, False]
+    qa, Q, qb = _chain([0.5, 0.1, 0.1, 0.1, 0.1, 0.1])  # the first step, from the anchor
+    assert _smooth_chain(model, qa, Q, qb, ok).tolist() == [False, True, True, True, True]
+
+
+FOLD = float(np.arccos(0.52))  # |elbow - P|^2 = 0.0325 - 0.03 cos j1 reaches 0.13^2 m^2
+
+
+def two_link():
+    text = """<robot name="two">
+      <link name="base"/><link name="l1"/><link name="l2"/>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+        <limit lower="-3" upper="3"/></joint>
+      <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.1 0 0"/><axis xyz="0 0 1"/>
+        <limit lower="-3" upper="3"/></joint>
+      <kneeopt fixed="base" moving="l2">
+        <point name="T" link="l2" xyz="0.08 0 0"/><point name="P" link="base" xyz="0.15 0.0 0"/>
+        <closure name="c" type="distance" point1="T" point2="P" length="0.05"/>
+      </kneeopt></robot>"""
+    return parse_mechanism(text, "two.urdf")
+
+
+def test_advance_halves_its_step_and_stops_at_the_fold():
+    s = ClosedLoopSolver(two_link(), "j1")
+    start = s.solve(0.0, np.array([0.0, 1.0]))
+    history = [(0.0, start.q)]
+    out = s._advance(history, FOLD - 0.05, 1e-4)  # one long step: reached, by shorter ones if need be
+    assert out is not None and history[-1][0] == FOLD - 0.05
+    q, it, r = out
+    assert abs(r).max() <= 1e-12 and float(s.driver_values(q[None, :])[0]) == pytest.approx(FOLD - 0.05, abs=1e-12)
+    history = [(0.0, start.q)]
+    assert s._advance(history, FOLD + 0.05, 1e-4) is None  # beyond the fold: no solution on the branch
+    reached = history[-1][0]
+    assert FOLD - 0.02 < reached < FOLD  # halving went on until the step was below the minimum near the fold
+    assert all(b > a for (a, _), (b, _) in zip(history, history[1:]))

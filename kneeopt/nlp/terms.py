@@ -269,10 +269,12 @@ class RegularisationTerm(ResidualTerm):
 
     def build(self, ctx) -> TermOutput:
         names = ctx.free_names if self.names is None else self.names
-        e = []
+        e, shown = [], set()
         for n in names:
             p = ctx.mech.parameter(n)
             scale = MM if p.unit == "m" else DEG
+            shown.add("mm" if p.unit == "m" else "deg")
             e.append((ctx.parameter(n) - ctx.initial_value(n)) / scale)
         e = ca.vertcat(*e) if e else ca.SX.zeros(0, 1)
-        return TermOutput(np.sqrt(self.weight) * e, {"deviation": e}, {"deviation": "mm"})
+        unit = "mm or deg" if len(shown) > 1 else (shown.pop() if shown else "mm")
+        return TermOutput(np.sqrt(self.weight) * e, {"deviation": e}, {"deviation": unit})
