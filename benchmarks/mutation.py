@@ -46,23 +46,23 @@ ROOT = Path(__file__).resolve().parents[1]
 # name: (module path, functions to mutate (None: the whole module), targeted tests)
 CORE = {
     "closures": ("kneeopt/kinematics/closures.py", None,
-                 ["tests/test_closures.py", "tests/test_core_mutants.py"]),
+                 ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
     "drivers": ("kneeopt/kinematics/drivers.py", None,
-                ["tests/test_closures.py", "tests/test_core_mutants.py"]),
+                ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
     "spatial": ("kneeopt/kinematics/spatial.py", None,
-                ["tests/test_spatial.py", "tests/test_core_mutants.py"]),
+                ["tests/test_spatial.py", "tests/test_geometry_values.py"]),
     "terms": ("kneeopt/nlp/terms.py", None,
-              ["tests/test_nlp_terms.py", "tests/test_core_mutants.py"]),
+              ["tests/test_nlp_terms.py", "tests/test_nlp_values.py"]),
     "expressions": ("kneeopt/nlp/expressions.py", None,
-                    ["tests/test_nlp_terms.py", "tests/test_twin.py", "tests/test_core_mutants.py"]),
+                    ["tests/test_nlp_terms.py", "tests/test_twin.py", "tests/test_kinematics_values.py"]),
     "solver_guards": ("kneeopt/kinematics/solver.py",
                       ["ClosedLoopSolver.newton", "ClosedLoopSolver._advance", "_smooth_chain",
                        "ClosedLoopSolver.solve"],
                       ["tests/test_closures.py", "tests/test_rrpp_model.py", "tests/test_solver_guards.py"]),
     "multistart": ("kneeopt/nlp/problem.py", ["solve_nlp", "_count_distinct"],
-                   ["tests/test_nlp_problem.py", "tests/test_core_mutants.py"]),
+                   ["tests/test_nlp_problem.py", "tests/test_nlp_values.py"]),
     "loader": ("kneeopt/model/urdf.py", ["parse_mechanism"],
-               ["tests/test_model.py", "tests/test_core_mutants.py"]),
+               ["tests/test_model.py", "tests/test_loader_refusals.py"]),
 }
 
 PLAUSIBLE = re.compile(
