@@ -189,12 +189,52 @@ def test_advance_halves_its_step_and_stops_at_the_fold():
     s = ClosedLoopSolver(two_link(), "j1")
     start = s.solve(0.0, np.array([0.0, 1.0]))
     history = [(0.0, start.q)]
-    out = s._advance(history, FOLD - 0.05, 1e-4)  # one long step: reached, by shorter ones if need be
-    assert out is not None and history[-1][0] == FOLD - 0.05
+    out = s._advance(history, 0.6, 1e-4)  # one long step: reached, by shorter ones if need be
+    assert out is not None and history[-1][0] == 0.6
     q, it, r = out
-    assert abs(r).max() <= 1e-12 and float(s.driver_values(q[None, :])[0]) == pytest.approx(FOLD - 0.05, abs=1e-12)
+    assert abs(r).max() <= 1e-12 and float(s.driver_values(q[None, :])[0]) == pytest.approx(0.6, abs=1e-12)
+    assert np.sign(q[1] - _elbow_between(q[0])) == np.sign(start.q[1] - _elbow_between(0.0))  # same branch
     history = [(0.0, start.q)]
     assert s._advance(history, FOLD + 0.05, 1e-4) is None  # beyond the fold: no solution on the branch
     reached = history[-1][0]
     assert FOLD - 0.02 < reached < FOLD  # halving went on until the step was below the minimum near the fold
     assert all(b > a for (a, _), (b, _) in zip(history, history[1:]))
+
+
+def test_newton_gives_up_after_four_iterations_worse_than_its_best():
+    """Started next to the residual's minimum of an unreachable closure, every Newton iterate is
+    worse than the start: the fourth such one ends the run (a scalar Newton by hand gives the same)."""
+    s = ClosedLoopSolver(arm(0.25))
+    t0 = np.pi - 0.1
+
+    def r(t):
+        return np.hypot(0.2 * np.sin(t / 2), 0.01) - 0.25
+
+    def dr(t):
+        a = 0.2 * np.sin(t / 2)
+        return a * 0.1 * np.cos(t / 2) / np.hypot(a, 0.01)
+
+    t, best, grow, k = t0, abs(r(t0)) / s.tol, 0, 0
+    while grow < 4 and k < s.max_iterations:
+        t = t - r(t) / dr(t)
+        k += 1
+        e = abs(r(t)) / s.tol
+        grow += e > best
+        best = min(best, e)
+    assert 4 <= k < s.max_iterations
+    Q, it, ok, res = s.newton(np.array([[t0]]))
+    assert not ok[0] and it[0] == k
+    assert Q[0, 0] == pytest.approx(t, abs=1e-9)
+    assert abs(res[0, 0]) == pytest.approx(abs(r(t)), abs=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason="a single continuation step much longer than the branches' separation near a "
+                   "fold passes the jump test (its limit is a quarter of the predictor's step) and lands on the other "
+                   "branch; track() keeps its steps at 3 deg and is not affected")
+def test_one_long_step_near_a_fold_stays_on_its_branch():
+    s = ClosedLoopSolver(two_link(), "j1")
+    start = s.solve(0.0, np.array([0.0, 1.0]))
+    out = s._advance([(0.0, start.q)], FOLD - 0.05, 1e-4)
+    assert out is not None
+    q = out[0]
+    assert np.sign(q[1] - _elbow_between(q[0])) == np.sign(start.q[1] - _elbow_between(0.0))
