@@ -107,3 +107,16 @@ def test_axis_angles_and_distances_by_hand(rng):
             c = np.clip(A[i, :3, k] @ B[i, :3, k], -1, 1)
             assert ang[i, k] == pytest.approx(np.arccos(c), abs=1e-7)
         assert dist[i] == pytest.approx(np.linalg.norm(A[i, :3, 3] - B[i, :3, 3]), abs=1e-15)
+
+
+def test_horn_with_three_points_and_shapes(rng):
+    R = pin.exp3(rng.normal(size=3))
+    p = rng.normal(scale=0.05, size=3)
+    b = rng.normal(scale=0.03, size=(3, 3))
+    h = sp.horn_absolute_orientation(b @ R.T + p, b)  # three points are enough
+    np.testing.assert_allclose(h.R, R, atol=1e-12)
+    np.testing.assert_allclose(h.N, h.N.T)
+    assert h.N.shape == (4, 4) and np.trace(h.N) == pytest.approx(0.0, abs=1e-15)  # Eq. 2.13 is traceless
+    for bad in (np.zeros((4, 2)), np.zeros((4,)), np.zeros((2, 4, 3))):
+        with pytest.raises(ValueError):
+            sp.horn_absolute_orientation(bad, bad)

@@ -352,3 +352,27 @@ def test_multistart_progress_counts_every_start(knee, monkeypatch):
     calls = []
     solve_nlp(b, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(1, 3), (2, 3), (3, 3)]
+
+
+def test_terms_on_a_subset_of_samples(knee, rng):
+    mech, alphas, Q, poses, lengths = knee
+    sub = [1, 3]
+    gs, gs2, ref_poses = _perturbed_reference(poses[sub], rng)
+    ref = Motion(ref_poses, alphas[sub], "flexion", "rad", "tibia", "femur")
+    b = _built(knee, GroodSuntayTerm(ref, {"gamma": 2.0, "py": 1.0}, normalise="none", samples=sub))
+    expected = 2.0 / 2 * np.sum(((gs[:, 2] - gs2[:, 2]) / DEG) ** 2) + 1.0 / 2 * np.sum(((gs[:, 4] - gs2[:, 4]) / MM) ** 2)
+    assert b.objective(b.x0) == pytest.approx(expected, rel=1e-9)
+    target = lengths[sub] + np.array([1.0, -0.5]) * MM
+    b = _built(knee, ProbeLengthTerm("x", target, samples=sub))
+    assert b.objective(b.x0) == pytest.approx(1.25, rel=1e-9)
+    shifted = poses[sub].copy()
+    shifted[:, :3, 3] += np.array([0.0, 0.0, 2.0]) * MM
+    b = _built(knee, PoseTerm(Motion(shifted, alphas[sub], "flexion", "rad", "tibia", "femur"), samples=sub))
+    assert b.objective(b.x0) == pytest.approx(2 * 2.0 ** 2, rel=1e-9)
+    # the pose of other frames: the femur in the tibia's frame is the inverse
+    inv = np.array([np.linalg.inv(T) for T in poses])
+    b = _built(knee, PoseTerm(Motion(inv, alphas, "flexion", "rad", mech.moving_link, mech.fixed_link),
+                              fixed=mech.moving_link, moving=mech.fixed_link))
+    assert b.objective(b.x0) < 1e-20
+    b = _built(knee, PoseTerm(Motion(inv, alphas, "flexion", "rad", mech.moving_link, mech.fixed_link)))
+    assert b.objective(b.x0) > 1.0
