@@ -117,3 +117,75 @@ def test_loader_refuses_negative_radius_and_an_unnamed_moving_link():
     three = three.replace("</joint>", '</joint><joint name="s" type="fixed"><parent link="tibia"/><child link="pad"/></joint>')
     with pytest.raises(KneeoptError, match="say which link moves"):
         parse_mechanism(three + "</robot>", "bad.urdf")
+
+
+TWO = """<robot name="t2">
+  <link name="femur"/><link name="tibia"/><link name="pad"/>
+  {joints}
+  {kneeopt}
+</robot>"""
+J_KNEE = '<joint name="knee" type="revolute"><parent link="femur"/><child link="tibia"/><axis xyz="0 0 1"/></joint>'
+J_PAD = '<joint name="pad_j" type="fixed"><parent link="tibia"/><child link="pad"/></joint>'
+
+
+@pytest.mark.parametrize("joints,kneeopt,message", [
+    ('<joint name="knee" type="revolute"><parent link="femur"/><axis xyz="0 0 1"/></joint>' + J_PAD, "",
+     "a joint needs <parent link=...> and <child link=...>"),
+    ('<joint name="knee" type="spherical"><parent link="femur"/><child link="tibia"/><axis xyz="0 0 1"/></joint>' + J_PAD,
+     "", "a spherical joint has no axis"),
+    (J_KNEE + '<joint name="pad_j" type="fixed"><parent link="femur"/><child link="tibia"/></joint>', "",
+     "link 'tibia' is the child of two joints"),
+    (J_KNEE, "", "roots found: femur, pad"),
+    ('<joint name="a" type="fixed"><parent link="tibia"/><child link="femur"/></joint>'
+     '<joint name="b" type="fixed"><parent link="femur"/><child link="tibia"/></joint>' + J_PAD, "",
+     r"roots found: none \(a cycle\)"),
+    ('<joint name="a" type="fixed"><parent link="tibia"/><child link="pad"/></joint>'
+     '<joint name="b" type="fixed"><parent link="pad"/><child link="tibia"/></joint>', "", "the joints form a cycle"),
+    ('<joint name="knee" type="spherical"><parent link="femur"/><child link="tibia"/><origin xyz="0.01 0 0"/>'
+     '<pivot parent_point="A" child_point="B"/></joint>' + J_PAD,
+     '<kneeopt moving="tibia"><point name="A" link="femur" xyz="0 0 0"/><point name="B" link="tibia" xyz="0 0 0"/></kneeopt>',
+     "origin xyz must be zero"),
+    ('<joint name="knee" type="spherical"><parent link="femur"/><child link="tibia"/>'
+     '<pivot parent_point="A" child_point="Z"/></joint>' + J_PAD,
+     '<kneeopt moving="tibia"><point name="A" link="femur" xyz="0 0 0"/></kneeopt>', "pivot child_point='Z' is not a point"),
+    ('<joint name="knee" type="spherical"><parent link="femur"/><child link="tibia"/>'
+     '<pivot parent_point="A" child_point="B"/></joint>' + J_PAD,
+     '<kneeopt moving="tibia"><point name="A" link="femur" xyz="0 0 0"/><point name="B" link="pad" xyz="0 0 0"/></kneeopt>',
+     "pivot child_point='B' is on link 'pad', expected 'tibia'"),
+    ('<joint name="knee" type="spherical"><parent link="femur"/><child link="tibia"/>'
+     '<pivot parent_point="A" child_point="B"/></joint>' + J_PAD, "", "pivot points need a <kneeopt> element"),
+    (J_KNEE + J_PAD, '<kneeopt moving="tibia"><point name="A" link="femur" xyz="0 0 0" param="q"/>'
+     '<point name="B" link="tibia" xyz="0 0 0" param="q"/></kneeopt>', "parameter name 'q_x' is defined twice"),
+    (J_KNEE + J_PAD, '<kneeopt fixed="fibula" moving="tibia"/>', "fixed link 'fibula' does not exist"),
+    (J_KNEE + J_PAD, '<kneeopt/>', "say which link moves"),
+])
+def test_loader_refuses_tree_and_pivot_errors(joints, kneeopt, message):
+    with pytest.raises(KneeoptError, match=message):
+        parse_mechanism(TWO.format(joints=joints, kneeopt=kneeopt), "bad.urdf")
+
+
+def test_loader_refuses_a_file_without_links():
+    with pytest.raises(KneeoptError, match="no <link> elements"):
+        parse_mechanism('<robot name="empty"></robot>', "bad.urdf")
+
+
+def test_loader_names_and_defaults():
+    text = TWO.format(joints=J_KNEE.replace("</joint>", '<limit lower="-1" upper="1"/></joint>').replace(
+        'type="revolute"', 'type="continuous"') + J_PAD, kneeopt=(
+        '<kneeopt moving="pad"><!-- a comment is not an element -->'
+        '<point name="A" link="femur" xyz="0.01 0 0"/><point name="B" link="pad" xyz="0 0.02 0" param="bb"/>'
+        '<closure name="len" type="distance" point1="A" point2="B" length="0.03"/>'
+        '<closure name="len2" type="distance" point1="A" point2="B" length="0.04" param="L2"/>'
+        '<closure name="cs" type="sphere_plane" sphere="A" plane_point="B" radius="0.01" normal="0 1 0"/>'
+        '<closure name="cs2" type="sphere_plane" sphere="A" plane_point="B" radius="0.02" normal="0 1 0" radius_param="r2"/>'
+        '</kneeopt>'))
+    m = parse_mechanism(text, "/some/dir/my_knee.urdf")
+    assert m.name == "t2"  # the robot's name, not the file's
+    assert m.fixed_link == "femur" and m.moving_link == "pad"  # fixed defaults to the tree's root
+    j = m.joint("knee")
+    assert j.type == "continuous" and j.lower is None and j.upper is None  # limits only for revolute and prismatic
+    names = set(m.parameter_names)
+    assert {"a_x", "a_y", "a_z", "bb_x", "bb_y", "bb_z", "len", "L2", "cs_radius", "r2"} <= names
+    assert m.value("len") == 0.03 and m.value("L2") == 0.04 and m.value("cs_radius") == 0.01 and m.value("r2") == 0.02
+    assert m.value("bb_y") == 0.02 and m.parameter("a_x").unit == "m" and m.parameter("knee_origin_roll").unit == "rad"
+    assert [c.name for c in m.closures] == ["len", "len2", "cs", "cs2"]
