@@ -142,3 +142,42 @@ def test_figures_plot_the_motion_they_are_given(swept):
 
     plt.close(fig)
     plt.close(fig2)
+
+
+def test_ligament_and_pose_error_figures_hold_their_data(rng):
+    import matplotlib.pyplot as plt
+    import pinocchio as pin
+
+    from kneeopt.viz.figures import plot_ligament_errors, plot_ligament_lengths, plot_pose_errors
+
+    x = np.linspace(0, 90, 7) * DEG
+    L = {"ACL": 0.03 + 0.002 * np.sin(x), "PCL": 0.035 - 0.001 * x}
+    P = {"ACL": L["ACL"] + 0.5 * MM, "PCL": L["PCL"] - np.linspace(0, 2, 7) * MM}
+    fig = plot_ligament_lengths(x, L, P)
+    for ax, name in zip(fig.axes, ("ACL", "PCL")):
+        pres, obt = ax.get_lines()
+        np.testing.assert_allclose(obt.get_xdata(), x / DEG)
+        np.testing.assert_allclose(obt.get_ydata(), L[name] / MM)
+        np.testing.assert_allclose(pres.get_ydata(), P[name] / MM)
+    plt.close(fig)
+    fig = plot_ligament_errors(x, L, P)
+    for ax, name in zip(fig.axes, ("ACL", "PCL")):
+        e = (L[name] - P[name]) / MM
+        np.testing.assert_allclose(ax.get_lines()[-1].get_ydata(), e, atol=1e-12)
+        assert f"rms {np.sqrt(np.mean(e * e)):.3g} mm" in ax.get_title()
+        assert f"max {np.abs(e).max():.3g} mm" in ax.get_title()
+    plt.close(fig)
+    goal = np.array([pin.SE3.Random().homogeneous for _ in range(5)])
+    reached = goal.copy()
+    turns = rng.uniform(0.5, 3.0, 5) * DEG
+    for i in range(5):
+        reached[i, :3, :3] = goal[i, :3, :3] @ pin.exp3(np.array([0.0, 0.0, turns[i]]))  # about z: x and y axes turn
+        reached[i, :3, 3] += np.array([0.0, 3.0, 4.0]) * MM * (i + 1) / 5
+    fig = plot_pose_errors(goal, reached)
+    a1, a2 = fig.axes[:2]
+    np.testing.assert_allclose(a1.get_lines()[0].get_ydata(), turns / DEG, atol=1e-6)  # x axis
+    np.testing.assert_allclose(a1.get_lines()[1].get_ydata(), turns / DEG, atol=1e-6)  # y axis
+    np.testing.assert_allclose(a1.get_lines()[2].get_ydata(), 0.0, atol=1e-6)  # z axis unchanged
+    np.testing.assert_allclose(a2.get_lines()[0].get_ydata(), 5.0 * np.arange(1, 6) / 5, atol=1e-9)
+    np.testing.assert_allclose(a2.get_lines()[0].get_xdata(), np.arange(1, 6))
+    plt.close(fig)
