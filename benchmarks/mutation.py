@@ -75,8 +75,48 @@ PLAUSIBLE = re.compile(
     r")$"
 )
 
-# (module path, stripped source line, operator) -> why the mutant cannot change behaviour
-EQUIVALENT: dict[tuple[str, str, str], str] = {}
+# (module path, source line, mutated line), both stripped -> why the mutant cannot change behaviour
+_ONE_COORD = ("no Pinocchio joint that kneeopt builds has one velocity and more (or fewer) than one coordinate "
+              "(continuous joints are built with one), so the test gives the same answer")
+EQUIVALENT: dict[tuple[str, str, str], str] = {
+    ("kneeopt/kinematics/drivers.py",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq >= 1]"): _ONE_COORD,
+    ("kneeopt/kinematics/drivers.py",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq <= 1]"): _ONE_COORD,
+    ("kneeopt/nlp/expressions.py", "if js is not None and js.nq == 1 and js.nv == 1:",
+     "if js is not None and js.nq == 1 and js.nv <= 1:"): _ONE_COORD,
+    ("kneeopt/nlp/expressions.py", "if js is not None and js.nq == 1 and js.nv == 1:",
+     "if js is not None and js.nq == 1 and js.nv >= 1:"): _ONE_COORD,
+    ("kneeopt/nlp/expressions.py",
+     "valid = [d.name for d in mech.drivers] + [n for n, s in pin_joints.items() if s.nq == 1 and s.nv == 1]",
+     "valid = [d.name for d in mech.drivers] + [n for n, s in pin_joints.items() if s.nq == 1 or s.nv == 1]"):
+        _ONE_COORD,
+    ("kneeopt/nlp/expressions.py", 'if c.kind == "coincident":', 'if c.kind <= "coincident":'):
+        "the loader admits only 'coincident' < 'distance' < 'sphere_plane', so <= picks the same kind",
+    ("kneeopt/nlp/expressions.py", 'if c.kind == "distance":', 'if c.kind <= "distance":'):
+        "past the coincident case only 'distance' and 'sphere_plane' remain, and only 'distance' is <= it",
+    ("kneeopt/nlp/problem.py", 'pk = [k for k, v in enumerate(built.variables) if v.kind == "parameter"]',
+     'pk = [k for k, v in enumerate(built.variables) if v.kind >= "parameter"]'):
+        "the other kinds, 'auxiliary' and 'configuration', sort before 'parameter'",
+    ("kneeopt/model/urdf.py", "unreachable = set(link_names) - {roots[0]} - {j.child for j in ordered}",
+     "unreachable = set(link_names) - {roots[ -1]} - {j.child for j in ordered}"):
+        "exactly one root is left at this point (checked just above), so roots[-1] is roots[0]",
+    ("kneeopt/kinematics/spatial.py", "A = np.asarray(poses_a, dtype=float).reshape(-1, 4, 4)",
+     "A = np.asarray(poses_a, dtype=float).reshape(- 2, 4, 4)"):
+        "numpy takes any negative size as the unknown dimension, as -1",
+    ("kneeopt/kinematics/spatial.py", "B = np.asarray(poses_b, dtype=float).reshape(-1, 4, 4)",
+     "B = np.asarray(poses_b, dtype=float).reshape(- 2, 4, 4)"):
+        "numpy takes any negative size as the unknown dimension, as -1",
+    ("kneeopt/nlp/terms.py", "if not np.isfinite(z) or z <= 1e-12:", "if not np.isfinite(z) or z < 1e-12:"):
+        "differs only for a reference range of exactly 1e-12 (deg or mm)",
+}
+
+
+def _mutated_line(diff: str) -> str:
+    plus = [ln[1:] for ln in (diff or "").splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    return plus[0].strip() if plus else ""
 
 
 def _sh(cmd, cwd, env=None, timeout=None, check=True):
@@ -197,7 +237,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--modules", nargs="*", default=list(CORE), choices=list(CORE))
     ap.add_argument("--rev", default=None, help="mutate the tree of this commit instead of the working tree")
-    ap.add_argument("--timeout", type=float, default=120.0, help="per-mutant test timeout [s]")
+    ap.add_argument("--timeout", type=float, default=60.0, help="per-mutant test timeout [s]")
     ap.add_argument("--jobs", type=int, default=1, help="mutants run at once (one tree copy each)")
     ap.add_argument("--json", default=None, help="write the results to this file")
     ap.add_argument("--keep", action="store_true", help="keep the temporary trees")
@@ -269,7 +309,7 @@ def main(argv=None) -> int:
     for th in threads:
         th.join()
 
-    rows, survivors, report = [], [], {"rev": label, "seed": args.seed, "modules": {}}
+    rows, survivors, equivalent, report = [], [], [], {"rev": label, "seed": args.seed, "modules": {}}
     tot = {"killed": 0, "survived": 0, "timeout": 0, "incompetent": 0, "equivalent": 0}
     for name in args.modules:
         c = dict.fromkeys(tot, 0)
@@ -281,18 +321,22 @@ def main(argv=None) -> int:
                 for m, res in results(db):
                     line = m.start_pos[0]
                     text = src[line - 1].strip()
-                    eq = EQUIVALENT.get((CORE[name][0], text, m.operator_name))
+                    eq = EQUIVALENT.get((CORE[name][0], text, _mutated_line(res.diff)))
                     if eq:
                         c["equivalent"] += 1
+                        equivalent.append({"file": CORE[name][0], "line": line, "mutant": _mutated_line(res.diff),
+                                           "reason": eq})
                         continue
                     if res.test_outcome is None or res.test_outcome == "incompetent":
                         c["incompetent"] += 1
                     elif res.test_outcome == "survived":
                         c["survived"] += 1
-                        survivors.append({"module": name, "file": CORE[name][0], "line": line,
+                        survivors.append({"module": name, "file": CORE[name][0], "line": line, "timeout": False,
                                           "operator": m.operator_name, "source": text, "diff": res.diff or ""})
                     elif (res.output or "").strip() == "timeout":
                         c["timeout"] += 1
+                        survivors.append({"module": name, "file": CORE[name][0], "line": line, "timeout": True,
+                                          "operator": m.operator_name, "source": text, "diff": res.diff or ""})
                     else:
                         c["killed"] += 1
         for k in tot:
@@ -314,13 +358,17 @@ def main(argv=None) -> int:
     print("(score = killed / (killed + survived + timeouts); a timeout is not counted as killed; "
           "incompetent mutants, which do not import, and those judged equivalent are left out)")
     if survivors:
-        print(f"\nsurviving mutants ({len(survivors)}):")
+        print(f"\nsurviving and timed-out mutants ({len(survivors)}):")
         for s in sorted(survivors, key=lambda s: (s["file"], s["line"])):
-            print(f"\n{s['file']}:{s['line']}  {s['operator']}")
+            print(f"\n{s['file']}:{s['line']}  {s['operator']}{'  (timeout)' if s['timeout'] else ''}")
             diff = [ln for ln in s["diff"].splitlines() if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
             print("\n".join("    " + ln for ln in diff) or "    " + s["source"])
+    if equivalent:
+        print(f"\nleft out as equivalent ({len(equivalent)}):")
+        for e in sorted(equivalent, key=lambda e: (e["file"], e["line"])):
+            print(f"  {e['file']}:{e['line']}  {e['mutant']}\n      {e['reason']}")
     print(f"\nwall time {time.perf_counter() - t0:.0f} s")
-    report.update(total=tot, score=(tot["killed"] / n if n else math.nan), survivors=survivors)
+    report.update(total=tot, score=(tot["killed"] / n if n else math.nan), survivors=survivors, equivalent=equivalent)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1))
     if not args.keep:

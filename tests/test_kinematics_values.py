@@ -254,3 +254,15 @@ def test_point_angle_jacobian_with_every_point_moving(vertex, p1, p2, rng):
         Jfd = fd_jacobian_on_manifold(f, mech.model, q).reshape(-1)
         assert np.abs(Jfd).max() > 0.05
         np.testing.assert_allclose(J, Jfd, atol=1e-7 * np.abs(Jfd).max())
+
+
+def test_joint_driver_expressions_units_and_values(rng):
+    mech = parse_mechanism(LIMITS, "lim")
+    twin = CasadiTwin(mech)
+    qs = ca.SX.sym("q", twin.nq)
+    frames = twin.placements(qs, twin.theta0())
+    out = {n: driver_expression(mech, n, frames, qs, mech.pinocchio.joints) for n in ("r", "p", "free_r", "free_p")}
+    assert {n: u for n, (_, u) in out.items()} == {"r": "rad", "p": "m", "free_r": "rad", "free_p": "m"}
+    f = ca.Function("d", [qs], [e for e, _ in out.values()])
+    q = rng.normal(size=twin.nq)
+    np.testing.assert_array_equal([float(v) for v in f(q)], q)  # each joint's own coordinate, in file order
