@@ -10,6 +10,11 @@ surviving mutants (file:line and diff).
     python benchmarks/mutation.py --sample 0            # every plausible mutant (long)
     python benchmarks/mutation.py --modules closures drivers --jobs 2
 
+With ``--rev`` the copy, tests included, is that commit's tree; targeted test files it does
+not have are left out of its runs. Each mutant runs its module's tests with ``pytest -x``
+and a timeout (``--timeout``, 60 s); a mutant that makes them hang counts as a timeout,
+which the score does not count as killed. Set ``KNEEOPT_SHARED_DATA`` as for the suite.
+
 Scope (``CORE`` below): closures, drivers, the geometry of ``kinematics/spatial.py``, the
 NLP terms and expressions, the solver's guards (Newton's jump and divergence tests, the
 continuation's step limit, the zig-zag test), the multi-start's choice and the loader's
@@ -20,7 +25,7 @@ write (bit shifts, ``is`` for ``<``, ``~x``) are left out, as they only inflate 
 
 The sample is drawn per module with ``--seed``, in proportion to its number of mutants,
 from the mutants sorted by file, position and operator, so that two trees with the same
-core code get the same sample. ``EQUIVALENT`` lists mutants judged unable to change
+core code get the same sample (a module whose code changed gets a different one). ``EQUIVALENT`` lists mutants judged unable to change
 behaviour, with the reason; they are reported apart and left out of the score.
 """
 
@@ -271,10 +276,10 @@ def main(argv=None) -> int:
         if p.returncode != 0:
             sys.exit(f"mutation: the targeted tests of {name} fail before any mutation:\n{p.stdout[-3000:]}")
     total = sum(len(k) for _, k in per_module.values())
-    rng = random.Random(args.seed)
     chosen = {}
     for name, (_, keep) in per_module.items():
         n = len(keep) if args.sample <= 0 or args.sample >= total else max(1, round(args.sample * len(keep) / total))
+        rng = random.Random(f"{args.seed}:{name}")  # one stream per module: a change elsewhere leaves its sample alone
         idx = sorted(rng.sample(range(len(keep)), min(n, len(keep))))
         chosen[name] = [keep[i] for i in idx]
     print(f"mutation: {total} plausible mutants in {len(per_module)} modules; sample of "
