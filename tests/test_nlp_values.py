@@ -376,3 +376,20 @@ def test_terms_on_a_subset_of_samples(knee, rng):
     assert b.objective(b.x0) < 1e-20
     b = _built(knee, PoseTerm(Motion(inv, alphas, "flexion", "rad", mech.moving_link, mech.fixed_link)))
     assert b.objective(b.x0) > 1.0
+
+
+def test_multistart_with_ipopt_returns_its_best_start(knee):
+    """Not mocked: the solution is the solved start with the least objective, and its x reproduces it."""
+    mech, alphas, Q, poses, lengths = knee
+    free = [FreeParameter(n, mech.value(n) - 6 * MM, mech.value(n) + 6 * MM) for n in ("a2_x", "a2_y", "a2_z")]
+    target = lengths + np.linspace(-3, 3, len(lengths)) * MM  # not reachable exactly
+    prob = Problem(mech, [Sample(q, free=False) for q in Q], free, [ProbeLengthTerm("x", target)], closures=False,
+                   multistart=MultiStart(starts=4, seed=11))
+    b = build_nlp(prob)
+    sol = solve_nlp(b)
+    solved = [s for s in sol.starts if s.status == "solved"]
+    assert len(sol.starts) == 5 and solved
+    best = min(solved, key=lambda s: s.objective)
+    assert sol.objective == best.objective and sol.iterations == best.iterations
+    assert sol.parameters == pytest.approx(best.parameters, abs=1e-15)
+    assert b.objective(sol.x) == pytest.approx(sol.objective, rel=1e-9, abs=1e-15)
