@@ -266,3 +266,20 @@ def test_joint_driver_expressions_units_and_values(rng):
     f = ca.Function("d", [qs], [e for e, _ in out.values()])
     q = rng.normal(size=twin.nq)
     np.testing.assert_array_equal([float(v) for v in f(q)], q)  # each joint's own coordinate, in file order
+
+
+def test_sphere_plane_cache_follows_the_batch_not_its_id(rng):
+    """A batch created where a freed one was may get its id() and its update count: the gap must
+    still be its own (a cache keyed on id() returned the previous configuration's gap here)."""
+    mech = mixed()
+    term = next(t for t in closure_terms(mech) if t.name == "contact")
+    kin = Kinematics(mech)
+    n_local = np.array([0.1, 1, 0.2]) / np.linalg.norm([0.1, 1, 0.2])
+    for _ in range(40):
+        q = random_configuration(mech.model, rng, 1.0)
+        bk = BatchKinematics(mech, term.frames, term.oriented)
+        g = term.value(bk.update(q[None, :], jacobians=False))[0, 0]
+        kin.update(q, jacobians=False)
+        n = kin.placement("tibia")[:3, :3] @ n_local
+        assert g == pytest.approx(n @ (kin.position("C1") - kin.position("P1")) - 0.025, abs=1e-12)
+        del bk

@@ -104,7 +104,8 @@ class SpherePlaneTerm(ClosureTerm):
         self._stamp = None
 
     def _distance(self, bk):
-        if self._stamp == (id(bk), bk.stamp):
+        # the batch itself, not its id(), keys the cache: a new batch may reuse a freed one's id
+        if self._stamp is not None and self._stamp[0] is bk and self._stamp[1] == bk.stamp:
             return self._cache
         coal = self._coal
         C = bk.position(self.closure.point1)
@@ -124,7 +125,7 @@ class SpherePlaneTerm(ClosureTerm):
             W2[i] = self._res.getNearestPoint2()
             Nrm[i] = self._res.normal
         self._cache = (d, W1, W2, Nrm)
-        self._stamp = (id(bk), bk.stamp)
+        self._stamp = (bk, bk.stamp)
         return self._cache
 
     def value(self, bk):
