@@ -116,6 +116,27 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
         "numpy takes any negative size as the unknown dimension, as -1",
     ("kneeopt/nlp/terms.py", "if not np.isfinite(z) or z <= 1e-12:", "if not np.isfinite(z) or z < 1e-12:"):
         "differs only for a reference range of exactly 1e-12 (deg or mm)",
+    ("kneeopt/kinematics/drivers.py",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]",
+     "joints = [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 or js.nq == 1]"): _ONE_COORD,
+    ("kneeopt/kinematics/drivers.py", "if js is not None and js.nv == 1 and js.nq == 1:",
+     "if js is not None and js.nv <= 1 and js.nq == 1:"): _ONE_COORD,
+    ("kneeopt/kinematics/drivers.py", "angle = np.arctan2(s[:, 0], c[:, 0])", "angle = np.arctan2(s[:, -1], c[:, 0])"):
+        "s has one column, so column -1 is column 0",
+    ("kneeopt/kinematics/solver.py", "failed[idx[grow[idx] >= 4]] = True", "failed[idx[grow[idx] == 4]] = True"):
+        "grow rises by one per iteration and a pose leaves the iteration when it reaches 4, so it never exceeds 4",
+    ("kneeopt/kinematics/solver.py", "return Q[0], total, r[0]", "return Q[ -1], total, r[0]"):
+        "Newton ran on one pose, so row -1 is row 0",
+    ("kneeopt/kinematics/spatial.py", "return float(angle) if angle.ndim == 0 else angle",
+     "return float(angle) if angle.ndim <= 0 else angle"): "ndim is never negative",
+    ("kneeopt/model/urdf.py", "kel = kn[0] if kn else None", "kel = kn[ -1] if kn else None"):
+        "more than one <kneeopt> element is refused just above, so kn[-1] is kn[0]",
+    ("kneeopt/model/urdf.py", "if np.linalg.norm(normal) < 1e-12:", "if np.linalg.norm(normal) <= 1e-12:"):
+        "differs only for a normal of length exactly 1e-12",
+    ("kneeopt/nlp/terms.py", 'if normalise == "range":', 'if normalise >= "range":'):
+        "normalise is checked to be 'range' or 'none' above, and 'none' < 'range'",
+    ("kneeopt/nlp/terms.py", "Rt = ca.DM(self.targets.poses[k, :3, :3])", "Rt = ca.DM(self.targets.poses[k, :3, : 4])"):
+        "the extra column of Rt becomes an extra row of Rt^T R, which vee() does not read",
 }
 
 

@@ -283,3 +283,14 @@ def test_sphere_plane_cache_follows_the_batch_not_its_id(rng):
         n = kin.placement("tibia")[:3, :3] @ n_local
         assert g == pytest.approx(n @ (kin.position("C1") - kin.position("P1")) - 0.025, abs=1e-12)
         del bk
+
+
+def test_point_angle_driver_is_found_by_its_own_name():
+    text = MIXED.replace('<driver name="ang"', '<driver name="zz" type="angle" vertex="T" point1="C1" point2="U"/>'
+                         '<driver name="ang"')
+    mech = parse_mechanism(text, "mixed")
+    assert [d.name for d in mech.drivers] == ["zz", "ang"]
+    d = make_driver(mech, "ang")
+    assert (d.vertex, d.p1, d.p2) == ("F", "C1", "T")
+    z = make_driver(mech, "zz")
+    assert (z.vertex, z.p1, z.p2) == ("T", "C1", "U")

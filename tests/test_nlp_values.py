@@ -393,3 +393,22 @@ def test_multistart_with_ipopt_returns_its_best_start(knee):
     assert sol.objective == best.objective and sol.iterations == best.iterations
     assert sol.parameters == pytest.approx(best.parameters, abs=1e-15)
     assert b.objective(sol.x) == pytest.approx(sol.objective, rel=1e-9, abs=1e-15)
+
+
+def test_pose_term_default_weights_and_length_checks(knee, rng):
+    mech, alphas, Q, poses, lengths = knee
+    targets = poses.copy()
+    for i in range(len(targets)):
+        targets[i, :3, :3] = targets[i, :3, :3] @ pin.exp3(rng.normal(scale=1 * DEG, size=3))
+        targets[i, :3, 3] += rng.normal(scale=1 * MM, size=3)
+    b = _built(knee, PoseTerm(Motion(targets, alphas, "flexion", "rad", "tibia", "femur")))
+    expected = 0.0
+    for T, Tt in zip(poses, targets):
+        A = Tt[:3, :3].T @ T[:3, :3]
+        er = np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]]) / 2 / DEG
+        expected += np.sum(er ** 2) + np.sum(((T[:3, 3] - Tt[:3, 3]) / MM) ** 2)  # 1 per deg, 1 per mm
+    assert b.objective(b.x0) == pytest.approx(expected, rel=1e-9)
+    with pytest.raises(KneeoptError, match="7 lengths for 5 samples"):
+        _built(knee, ProbeLengthTerm("x", np.full(7, 0.03)))
+    with pytest.raises(KneeoptError, match="7 target poses for 5 samples"):
+        _built(knee, PoseTerm(Motion(np.repeat(poses[:1], 7, 0), np.zeros(7), "flexion", "rad", "tibia", "femur")))

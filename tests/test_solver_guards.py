@@ -238,3 +238,9 @@ def test_one_long_step_near_a_fold_stays_on_its_branch():
     assert out is not None
     q = out[0]
     assert np.sign(q[1] - _elbow_between(q[0])) == np.sign(start.q[1] - _elbow_between(0.0))
+
+
+def test_non_finite_start_with_a_jump_limit():
+    s = ClosedLoopSolver(arm(L1))
+    Q, it, ok, r = s.newton(np.array([[np.nan]]), max_jump=0.5)
+    assert not ok[0] and it[0] == 0
