@@ -318,11 +318,17 @@ def test_terms_defaults_and_empty_residuals(knee):
 
 
 class _FakeCtx:
+    """The parts of a build context a Grood-Suntay term reads: every frame at the identity."""
+
     def __init__(self, knee):
+        self.mech = knee[0]
         self.n_samples = len(knee[1])
 
     def pose(self, i):
         return grood_suntay_placement()
+
+    def frames(self, i):
+        return {name: grood_suntay_placement() for name in (self.mech.fixed_link, self.mech.moving_link)}
 
 
 def grood_suntay_placement():

@@ -228,10 +228,9 @@ def test_newton_gives_up_after_four_iterations_worse_than_its_best():
     assert abs(res[0, 0]) == pytest.approx(abs(r(t)), abs=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="a single continuation step much longer than the branches' separation near a "
-                   "fold passes the jump test (its limit is a quarter of the predictor's step) and lands on the other "
-                   "branch; track() keeps its steps at 3 deg and is not affected")
 def test_one_long_step_near_a_fold_stays_on_its_branch():
+    # a step much longer than the branches' separation near the fold passes the distance test; the sign of
+    # det[J; N^T] along the followed branch refuses the landing on the other sheet
     s = ClosedLoopSolver(two_link(), "j1")
     start = s.solve(0.0, np.array([0.0, 1.0]))
     out = s._advance([(0.0, start.q)], FOLD - 0.05, 1e-4)
