@@ -1,6 +1,5 @@
 """kneeopt: closed-loop kinematic models of the human knee, their fits, measurement and views."""
 
-from .anatomy import Anatomy
 from .api import load, solve
 from .errors import (
     AnatomyWarning,
@@ -13,9 +12,9 @@ from .errors import (
     SolverError,
     UnknownNameError,
 )
+from .geometry import Anatomy
 from .motion import Motion
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Anatomy",

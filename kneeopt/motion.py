@@ -31,9 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .anatomy import Anatomy
 from .errors import DataError
-from .kinematics.spatial import grood_suntay_array, grood_suntay_matrix
+from .geometry import Anatomy, grood_suntay_from_poses, matrix_from_grood_suntay
 from .units import DEG, MM
 
 R_COLUMNS = [f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)]
@@ -116,16 +115,16 @@ class Motion:
 
         With an anatomy: of ``T_tibia_femur`` in the bones' anatomical frames, whichever bone is
         fixed, signed so that they mean flexion, adduction, internal rotation and the femur origin's
-        anterior, proximal, lateral offset on either side (:mod:`kneeopt.anatomy`). Without: of the
+        anterior, proximal, lateral offset on either side (:mod:`kneeopt.geometry.anatomy`). Without: of the
         poses as they are. The one source of every angle column kneeopt writes.
         """
         if self.anatomy is not None:
             return self.anatomy.grood_suntay(self.poses, self.fixed_frame, self.moving_frame)
-        return grood_suntay_array(self.poses)
+        return grood_suntay_from_poses(self.poses)
 
     def inverse(self) -> Motion:
         """The same motion seen from the other body: poses ``T_moving_fixed``."""
-        from .kinematics.spatial import inverse_pose
+        from .geometry import inverse_pose
 
         return Motion(
             inverse_pose(self.poses), self.driver, self.driver_name, self.driver_unit,
@@ -157,7 +156,7 @@ class Motion:
             return cls(poses, **kwargs)
         poses = np.tile(np.eye(4), (len(angles), 1, 1))
         for i, (a, b, g) in enumerate(angles):
-            poses[i, :3, :3] = grood_suntay_matrix(a, b, g)
+            poses[i, :3, :3] = matrix_from_grood_suntay(a, b, g)
         poses[:, :3, 3] = p
         return cls(poses, **kwargs)
 
@@ -201,7 +200,7 @@ class Motion:
 
     def to_csv(self, path, extra_columns: dict[str, np.ndarray] | None = None) -> Path:
         """Write atomically to ``path``."""
-        from .io.files import atomic_write_text
+        from .files import atomic_write_text
 
         return atomic_write_text(path, self.to_csv_text(extra_columns))
 
@@ -272,7 +271,7 @@ class Motion:
             else:
                 a, b, g = (number(r, c, lineno) * DEG for c in ("alpha_deg", "beta_deg", "gamma_deg"))
                 gs_rows[i, :3] = a, b, g
-                R = grood_suntay_matrix(a, b, g)
+                R = matrix_from_grood_suntay(a, b, g)
             poses[i, :3, :3] = R
             poses[i, :3, 3] = p
             gs_rows[i, 3:] = p

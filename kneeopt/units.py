@@ -8,22 +8,6 @@ MM = 1e-3  #: one millimetre in metres
 DEG = np.pi / 180.0  #: one degree in radians
 
 
-def mm_to_m(x):
-    return np.asarray(x, dtype=float) * MM
-
-
-def m_to_mm(x):
-    return np.asarray(x, dtype=float) / MM
-
-
-def deg_to_rad(x):
-    return np.asarray(x, dtype=float) * DEG
-
-
-def rad_to_deg(x):
-    return np.asarray(x, dtype=float) / DEG
-
-
 def to_display(value, unit: str):
     """Convert an SI value of kind ``unit`` ('m' or 'rad') to mm or deg."""
     if unit == "m":

@@ -8,7 +8,7 @@ import pytest
 from kneeopt.analysis import analyze, analyze_mt1, analyze_mt2, analyze_mt3
 from kneeopt.analysis.synthetic_motions import mt1_motion, mt2_motion, mt3_motion
 from kneeopt.errors import DataError
-from kneeopt.kinematics.spatial import axis_angle_to_matrix
+from kneeopt.geometry import matrix_from_axis_angle
 from kneeopt.units import DEG, MM
 
 
@@ -20,7 +20,7 @@ def cli(monkeypatch):
 
 
 def test_mt1_recovers_sliding_and_radius():
-    m = mt1_motion(radius=0.040, sliding=0.0027, R_plane=axis_angle_to_matrix([1, 2, 3], 0.7), origin=[0.1, 0.2, 0.3])
+    m = mt1_motion(radius=0.040, sliding=0.0027, R_plane=matrix_from_axis_angle([1, 2, 3], 0.7), origin=[0.1, 0.2, 0.3])
     r = analyze_mt1(m)
     assert abs(r.center_distance - 0.0027) < 1e-9
     assert abs(r.joint.radius - 0.040) < 1e-9

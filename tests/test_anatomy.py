@@ -17,15 +17,16 @@ import pytest
 from helpers import ROOT, SPHERICAL_URDF, fd_jacobian_on_manifold, random_configuration
 
 from kneeopt import Motion
-from kneeopt.anatomy import Anatomy
 from kneeopt.errors import AnatomyWarning, DataError, ModelError
+from kneeopt.geometry.anatomy import Anatomy
+from kneeopt.geometry.symbolic import anatomical_grood_suntay
 from kneeopt.kinematics.drivers import make_driver
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.state import BatchKinematics, Kinematics
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.knee4dof.model import knee4dof_urdf
 from kneeopt.model import load_mechanism, mechanism_to_urdf, parse_mechanism
-from kneeopt.nlp.expressions import anatomical_grood_suntay, driver_expression
+from kneeopt.nlp.expressions import driver_expression
 from kneeopt.nlp.twin import CasadiTwin
 
 DATA = ROOT / "tests" / "data"
@@ -439,7 +440,7 @@ def _rotated_frames_text(text: str, Qf: np.ndarray, Qt: np.ndarray) -> str:
     """The femur-fixed two-contact knee with its femur and tibia link frames turned to the axes
     ``Qf``, ``Qt`` (columns: the new axes in the old, ISB-like, frame), its bones declared with
     ``<bone>`` so that the anatomy is unchanged."""
-    from kneeopt.kinematics.spatial import matrix_to_rpy
+    from kneeopt.geometry import rpy_from_matrix
 
     link_of = dict(re.findall(r'<point name="(\w+)" link="(\w+)"', text))
 
@@ -457,7 +458,7 @@ def _rotated_frames_text(text: str, Qf: np.ndarray, Qt: np.ndarray) -> str:
 
     out, n = re.subn(r'normal="([^"]+)"', normal, out)
     assert n == 2
-    rpy = matrix_to_rpy(Qf.T @ Qt)  # the tibia's new frame in the femur's new frame at full extension
+    rpy = rpy_from_matrix(Qf.T @ Qt)  # the tibia's new frame in the femur's new frame at full extension
     old = '<origin xyz="0 0 0" rpy="0 0 0"/>'
     assert out.count(old) == 1
     out = out.replace(old, f'<origin xyz="0 0 0" rpy="{" ".join(repr(float(x)) for x in rpy)}"/>')
@@ -473,10 +474,10 @@ def _rotated_frames_text(text: str, Qf: np.ndarray, Qt: np.ndarray) -> str:
 def test_femur_fixed_knee_with_turned_frames_declares_its_axes():
     """A femur-fixed two-contact knee of its own: both link frames turned away from ISB, the bones'
     axes declared; its anatomical columns equal the tibia-fixed ISB file's."""
-    from kneeopt.kinematics.spatial import axis_angle_to_matrix
+    from kneeopt.geometry import matrix_from_axis_angle
 
-    Qf = axis_angle_to_matrix([1.0, 2.0, -0.5], np.radians(35.0))
-    Qt = axis_angle_to_matrix([-0.3, 0.4, 1.0], np.radians(-50.0))
+    Qf = matrix_from_axis_angle([1.0, 2.0, -0.5], np.radians(35.0))
+    Qt = matrix_from_axis_angle([-0.3, 0.4, 1.0], np.radians(-50.0))
     turned = parse_mechanism(_rotated_frames_text(FEMUR_FIXED.read_text(), Qf, Qt), "turned")
     assert not turned.anatomy.is_identity("femur") and not turned.anatomy.is_identity("tibia")
     tib = load_mechanism(TIBIA_FIXED)
@@ -494,11 +495,11 @@ def test_femur_fixed_knee_with_turned_frames_declares_its_axes():
 
 
 def test_turned_frames_round_trip_through_the_sweep_csv(tmp_path):
+    from kneeopt.geometry import matrix_from_axis_angle
     from kneeopt.io.sweep import write_sweep
-    from kneeopt.kinematics.spatial import axis_angle_to_matrix
 
-    Qf = axis_angle_to_matrix([1.0, 2.0, -0.5], np.radians(35.0))
-    Qt = axis_angle_to_matrix([-0.3, 0.4, 1.0], np.radians(-50.0))
+    Qf = matrix_from_axis_angle([1.0, 2.0, -0.5], np.radians(35.0))
+    Qt = matrix_from_axis_angle([-0.3, 0.4, 1.0], np.radians(-50.0))
     turned = parse_mechanism(_rotated_frames_text(FEMUR_FIXED.read_text(), Qf, Qt), "turned")
     r = sweep(turned, "flexion", np.radians([0.0, 45.0, 90.0]), find_intervals=False)
     write_sweep(r, tmp_path)

@@ -9,9 +9,9 @@ import pytest
 
 from kneeopt.cli import main
 from kneeopt.errors import DataError
+from kneeopt.geometry import matrix_from_axis_angle, pose_from
 from kneeopt.kinematics.centre import joint_centre
 from kneeopt.kinematics.screw import closest_point_to_lines, displacement, screw_axis
-from kneeopt.kinematics.spatial import axis_angle_to_matrix, make_pose
 from kneeopt.motion import Motion
 from kneeopt.nlp.centre import centre_nlp
 from kneeopt.units import MM
@@ -20,8 +20,8 @@ from kneeopt.units import MM
 def spherical_motion(rng, c_fixed, c_moving, n=12):
     poses = []
     for _ in range(n):
-        R = axis_angle_to_matrix(rng.normal(size=3), rng.uniform(0.1, 1.2))
-        poses.append(make_pose(R, c_fixed - R @ c_moving))  # c_moving lands on c_fixed
+        R = matrix_from_axis_angle(rng.normal(size=3), rng.uniform(0.1, 1.2))
+        poses.append(pose_from(R, c_fixed - R @ c_moving))  # c_moving lands on c_fixed
     return Motion(np.array(poses), fixed_frame="tibia", moving_frame="femur")
 
 
@@ -32,9 +32,9 @@ def test_screw_axis_reproduces_the_displacement(rng):
         phi = rng.uniform(0.05, 3.0)
         c = rng.normal(size=3) * 0.05
         s_ = rng.normal() * 0.01
-        R = axis_angle_to_matrix(u, phi)
-        D = make_pose(R, c - R @ c + s_ * u)  # rotation about the line through c, slide along it
-        T_a = make_pose(axis_angle_to_matrix(rng.normal(size=3), 0.7), rng.normal(size=3) * 0.02)
+        R = matrix_from_axis_angle(u, phi)
+        D = pose_from(R, c - R @ c + s_ * u)  # rotation about the line through c, slide along it
+        T_a = pose_from(matrix_from_axis_angle(rng.normal(size=3), 0.7), rng.normal(size=3) * 0.02)
         ax = screw_axis(displacement(T_a, D @ T_a))
         assert np.allclose(ax.direction, u, atol=1e-9) and abs(ax.angle - phi) < 1e-9
         assert abs(ax.translation - s_) < 1e-12

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from kneeopt.geometry import inverse_pose
 from kneeopt.kinematics.centre import joint_centre
-from kneeopt.kinematics.spatial import inverse_pose
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.model import load_mechanism
 from kneeopt.units import DEG, MM

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError
+from kneeopt.geometry import matrix_from_axis_angle
 from kneeopt.kinematics.fits import (
     fit_circle,
     fit_common_radius,
@@ -11,11 +12,10 @@ from kneeopt.kinematics.fits import (
     fit_sphere,
     project_onto_plane,
 )
-from kneeopt.kinematics.spatial import axis_angle_to_matrix
 
 
 def _random_rotation(rng):
-    return axis_angle_to_matrix(rng.normal(size=3), rng.uniform(0.1, 3.0))
+    return matrix_from_axis_angle(rng.normal(size=3), rng.uniform(0.1, 3.0))
 
 
 def test_plane_recovered_exactly(rng):

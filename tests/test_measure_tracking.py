@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError
-from kneeopt.kinematics.spatial import inverse_pose, rotation_angle
+from kneeopt.geometry import inverse_pose, rotation_angle
 from kneeopt.measure.boards import Board
 from kneeopt.measure.camera import Camera
 from kneeopt.measure.synthetic import BoardView, SyntheticCamera, genie_nano_camera, look_at_pose, vga_camera

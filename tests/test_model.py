@@ -146,7 +146,7 @@ def test_frames_are_named_as_in_the_file(mech):
 def test_atomic_write_leaves_no_partial_file(tmp_path):
     import os
 
-    from kneeopt.io.files import atomic_write_text
+    from kneeopt.files import atomic_write_text
 
     target = tmp_path / "out" / "result.txt"
     atomic_write_text(target, "complete\n")

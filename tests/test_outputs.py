@@ -15,7 +15,7 @@ from helpers import ROOT
 
 from kneeopt.cli import main
 from kneeopt.errors import DataError, OutputError
-from kneeopt.io.files import FAILED, MANIFEST, OutputFolder, atomic_write_json, strict_json_text
+from kneeopt.files import FAILED, MANIFEST, OutputFolder, atomic_write_json, strict_json_text
 
 PROBLEM = ROOT / "problems" / "ciszkiewicz2014_estimate20.toml"
 URDF = ROOT / "urdf" / "ciszkiewicz2014_spherical.urdf"
@@ -152,7 +152,7 @@ def test_out_unwritable(tmp_path, capsys):
 
 def test_out_unwritable_message(tmp_path, capsys, monkeypatch):
     """The message when the permission check says no (the check itself is os.access, which root passes)."""
-    import kneeopt.io.files as files
+    import kneeopt.files as files
 
     monkeypatch.setattr(files, "_writable_dir", lambda folder: False)
     rc, err = run_err(capsys, SWEEP + ["--out", str(tmp_path)])

@@ -7,10 +7,10 @@ import warnings
 import numpy as np
 import pytest
 
+from kneeopt.geometry import matrix_from_rpy, pose_from
 from kneeopt.io.sto import read_sto_motion
 from kneeopt.kinematics.dh import rrpp_poses
 from kneeopt.kinematics.placement import PlacementWarning, fit_circle, fit_plane, pattern_poses, place_model
-from kneeopt.kinematics.spatial import make_pose, rpy_to_matrix
 from kneeopt.knee4dof.closest import pose_errors, sequential_closest
 from kneeopt.knee4dof.model import RADIUS
 
@@ -39,8 +39,8 @@ def synthetic_workspace(rng, n=21, sliding=False):
         q[:, 1] = 0.1 * np.sin(th)
         q[:, 2] = -0.004 * th
         q[:, 3] = 0.002 * th
-    T_A_f = make_pose(rpy_to_matrix(rng.uniform(-1, 1, 3)), rng.normal(scale=0.3, size=3))
-    T_t_B = make_pose(rpy_to_matrix(rng.uniform(-1, 1, 3)), [0.0, 0.15, 0.0])  # on the long axis, as Eq. 6.10-6.11 assume
+    T_A_f = pose_from(matrix_from_rpy(rng.uniform(-1, 1, 3)), rng.normal(scale=0.3, size=3))
+    T_t_B = pose_from(matrix_from_rpy(rng.uniform(-1, 1, 3)), [0.0, 0.15, 0.0])  # on the long axis, as Eq. 6.10-6.11 assume
     return q, T_A_f, T_t_B, T_A_f @ rrpp_poses(q, RADIUS) @ T_t_B
 
 

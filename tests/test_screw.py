@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError
+from kneeopt.geometry import matrix_from_axis_angle, pose_from
 from kneeopt.kinematics.screw import (
     closest_point_to_lines,
     displacement,
@@ -11,13 +12,12 @@ from kneeopt.kinematics.screw import (
     screw_axis,
     successive_screw_axes,
 )
-from kneeopt.kinematics.spatial import axis_angle_to_matrix, make_pose
 from kneeopt.motion import Motion
 
 
 def _screw(s, c, angle, k):
-    R = axis_angle_to_matrix(s, angle)
-    return make_pose(R, (np.eye(3) - R) @ c + k * np.asarray(s))
+    R = matrix_from_axis_angle(s, angle)
+    return pose_from(R, (np.eye(3) - R) @ c + k * np.asarray(s))
 
 
 @pytest.mark.parametrize("angle", [1e-4, 0.3, 2.0, np.pi - 1e-3, np.pi])
@@ -39,7 +39,7 @@ def test_screw_axis_recovers_construction(rng, angle):
 
 
 def test_axis_points_move_along_the_axis(rng):
-    D = make_pose(axis_angle_to_matrix(rng.normal(size=3), 0.8), rng.normal(size=3))
+    D = pose_from(matrix_from_axis_angle(rng.normal(size=3), 0.8), rng.normal(size=3))
     a = screw_axis(D)
     for lam in (-1.0, 0.0, 2.5):
         x = a.point + lam * a.direction
@@ -48,7 +48,7 @@ def test_axis_points_move_along_the_axis(rng):
 
 
 def test_pure_translation_is_undefined():
-    a = screw_axis(make_pose(np.eye(3), [0.0, 0.003, 0.0]))
+    a = screw_axis(pose_from(np.eye(3), [0.0, 0.003, 0.0]))
     assert not a.defined and np.isnan(a.point).all()
     np.testing.assert_allclose(a.direction, [0, 1, 0])
     assert a.translation == pytest.approx(0.003)
@@ -56,14 +56,14 @@ def test_pure_translation_is_undefined():
 
 def test_rotation_axis_angle_near_pi():
     s = np.array([1.0, 2.0, -2.0]) / 3.0
-    axis, angle = rotation_axis_angle(axis_angle_to_matrix(s, np.pi))
+    axis, angle = rotation_axis_angle(matrix_from_axis_angle(s, np.pi))
     assert angle == pytest.approx(np.pi) and abs(abs(axis @ s) - 1) < 1e-12
 
 
 def test_successive_axes_of_a_fixed_axis_rotation(rng):
     s = np.array([0.0, 0.6, 0.8])
     c = np.array([0.1, 0.2, -0.15])
-    base = make_pose(axis_angle_to_matrix([1, 0, 0], 0.3), [0.0, 0.1, 0.0])
+    base = pose_from(matrix_from_axis_angle([1, 0, 0], 0.3), [0.0, 0.1, 0.0])
     poses = np.array([_screw(s, c, a, 0.01 * a) @ base for a in np.linspace(0, 1.2, 13)])
     ax = successive_screw_axes(Motion(poses))
     assert ax.directions.shape == (12, 3) and ax.pairs[0].tolist() == [0, 1]

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from helpers import SPHERICAL_URDF, assert_loop_closed
 
+from kneeopt.geometry import horn_absolute_orientation
 from kneeopt.kinematics.solver import ClosedLoopSolver
-from kneeopt.kinematics.spatial import horn_absolute_orientation
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.kinematics.vector_method import SphericalKneeGeometry, vector_method
 from kneeopt.model import load_mechanism

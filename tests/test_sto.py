@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError, UnknownNameError
+from kneeopt.geometry import inverse_pose
 from kneeopt.io.sto import StoHeaderWarning, read_sto, read_sto_motion
-from kneeopt.kinematics.spatial import inverse_pose
 from kneeopt.motion import Motion
 
 MRI = "jam/dynamic_mri_passive_body_transformations.sto"

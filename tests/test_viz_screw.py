@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError
+from kneeopt.geometry import matrix_from_axis_angle
 from kneeopt.kinematics.centre import joint_centre
 from kneeopt.kinematics.screw import closest_point_to_lines, successive_screw_axes
-from kneeopt.kinematics.spatial import axis_angle_to_matrix
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.model import load_mechanism
 from kneeopt.units import DEG
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _screw(point, direction, angle, slide):
     """Displacement: rotate by angle about the line (point, direction), slide along it."""
-    R = axis_angle_to_matrix(direction, angle)
+    R = matrix_from_axis_angle(direction, angle)
     D = np.eye(4)
     D[:3, :3] = R
     D[:3, 3] = point - R @ point + slide * direction
@@ -34,7 +34,7 @@ def test_known_screw_motion(trial, rng):
     c = rng.normal(size=3) * 0.05
     angle, slide = rng.uniform(0.01, 0.3), rng.uniform(-0.01, 0.01)
     T0 = np.eye(4)
-    T0[:3, :3] = axis_angle_to_matrix(rng.normal(size=3), 1.0)
+    T0[:3, :3] = matrix_from_axis_angle(rng.normal(size=3), 1.0)
     T0[:3, 3] = rng.normal(size=3) * 0.1
     D = _screw(c, s, angle, slide)
     res = successive_screw_axes(np.array([T0, D @ T0, D @ D @ T0]))

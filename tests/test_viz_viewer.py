@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from kneeopt.cli import main
-from kneeopt.kinematics.spatial import inverse_pose
+from kneeopt.geometry import inverse_pose
 from kneeopt.kinematics.state import Kinematics
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.model import load_mechanism
@@ -189,14 +189,14 @@ def test_serve_on_meshcat_server(mech):
 def test_a_driver_does_not_determine_a_four_dof_knee():
     """The 4-DoF knee driven by flexion alone would leave three coordinates at rest: its motion is
     drawn from the poses, with a note saying why."""
+    from kneeopt.geometry import grood_suntay_from_poses
     from kneeopt.kinematics.dh import rrpp_poses
-    from kneeopt.kinematics.spatial import grood_suntay_array
 
     knee = load_mechanism(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf")
     q = np.column_stack([np.linspace(0.1, 0.6, 6), np.linspace(0.0, 0.1, 6), np.linspace(0, 0.004, 6),
                          np.zeros(6)])
     T = rrpp_poses(q, knee.value("theta1_origin_y"))
-    m = Motion(T, grood_suntay_array(T)[:, 0], "flexion", "rad", "femur", "tibia")
+    m = Motion(T, grood_suntay_from_poses(T)[:, 0], "flexion", "rad", "femur", "tibia")
     pl = placements_from_motion(knee, m)
     assert pl.source == "poses"
     assert any("4 degrees of freedom" in n for n in pl.notes)

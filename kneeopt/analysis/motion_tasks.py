@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError
+from ..geometry import rotation_angle
 from ..kinematics.fits import (
     CircleFit,
     CommonRadiusFit,
@@ -42,7 +43,6 @@ from ..kinematics.fits import (
     project_onto_plane,
 )
 from ..kinematics.screw import LinesPoint, ScrewAxes, closest_point_to_lines, rotation_axis_angle, successive_screw_axes
-from ..kinematics.spatial import rotation_angle
 from ..motion import Motion
 from ..units import DEG, MM
 

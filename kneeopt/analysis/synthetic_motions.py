@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics.spatial import axis_angle_to_matrix
+from ..geometry import matrix_from_axis_angle
 from ..motion import Motion
 from ..units import DEG
 
@@ -33,7 +33,7 @@ def mt1_motion(
     poses = np.tile(np.eye(4), (n, 1, 1))
     for i, f in enumerate(phi):
         P = c1 + radius * _u(a0 + f) if f <= a else c2 + radius * _u(a0 + delta + f)
-        poses[i, :3, :3] = R_plane @ axis_angle_to_matrix([0, 0, 1], f)
+        poses[i, :3, :3] = R_plane @ matrix_from_axis_angle([0, 0, 1], f)
         poses[i, :3, 3] = origin + R_plane @ np.array([P[0], P[1], 0.0])
     return Motion(poses, fixed_frame="thigh", moving_frame="shank", meta={"c1": c1, "c2": c2})
 
@@ -43,13 +43,13 @@ def mt2_motion(external=15 * DEG, internal=13 * DEG, n=61, axis_shank=(0.0, 1.0,
     """Rotation about the shank axis ``axis_shank`` (shank frame) through ``centre``: neutral -> external
     -> neutral -> internal -> neutral (first pose neutral). Positive rotation about the axis is internal."""
     ax = np.asarray(axis_shank, float) / np.linalg.norm(axis_shank)
-    R_base = axis_angle_to_matrix([0, 0, 1], 90 * DEG) if R_base is None else np.asarray(R_base, float)
+    R_base = matrix_from_axis_angle([0, 0, 1], 90 * DEG) if R_base is None else np.asarray(R_base, float)
     t = np.linspace(0.0, 1.0, n)
     psi = np.where(t < 0.5, -external * np.sin(2 * np.pi * t), -internal * np.sin(2 * np.pi * t))
     poses = np.tile(np.eye(4), (n, 1, 1))
     c = np.asarray(centre, float)
     for i, p in enumerate(psi):
-        R = R_base @ axis_angle_to_matrix(ax, p)
+        R = R_base @ matrix_from_axis_angle(ax, p)
         poses[i, :3, :3] = R
         poses[i, :3, 3] = c + R @ np.asarray(x0, float)
     return Motion(poses, fixed_frame="thigh", moving_frame="shank")
@@ -61,7 +61,7 @@ def mt3_motion(centre=(0.11, 0.036, -0.028), x0=(0.03, -0.10, 0.02), coupling=0.
     alpha = np.linspace(0.0, flexion, n)
     poses = np.tile(np.eye(4), (n, 1, 1))
     for i, al in enumerate(alpha):
-        R = axis_angle_to_matrix([0, 0, 1], al) @ axis_angle_to_matrix([0, 1, 0], coupling * al)
+        R = matrix_from_axis_angle([0, 0, 1], al) @ matrix_from_axis_angle([0, 1, 0], coupling * al)
         poses[i, :3, :3] = R
         poses[i, :3, 3] = np.asarray(centre, float) + R @ np.asarray(x0, float)
     return Motion(poses, fixed_frame="thigh", moving_frame="shank")

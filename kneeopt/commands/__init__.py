@@ -10,7 +10,7 @@ def add_overwrite(parser) -> None:
 
 
 def output_folder(args, command: str, path=None):
-    """The checked output folder transaction of ``args.out`` (or ``path``): :class:`kneeopt.io.files.OutputFolder`."""
-    from ..io.files import OutputFolder
+    """The checked output folder transaction of ``args.out`` (or ``path``): :class:`kneeopt.files.OutputFolder`."""
+    from ..files import OutputFolder
 
     return OutputFolder(args.out if path is None else path, command, overwrite=getattr(args, "overwrite", False))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import DataError
-from ..io.files import atomic_write_json, atomic_write_text
+from ..files import atomic_write_json, atomic_write_text
 from ..units import MM
 from . import add_overwrite, output_folder
 

@@ -43,7 +43,7 @@ def run(args) -> int:
     from ..viz.viewer import Style, Viewer
 
     if args.html is not None:
-        from ..io.files import check_output_file
+        from ..files import check_output_file
 
         check_output_file(args.html, "--html")
     mech = load_mechanism(args.urdf)

@@ -115,7 +115,7 @@ def run_sensitivity(args) -> int:
 
 
 def run_centre(args) -> int:
-    from ..io.files import atomic_write_json, atomic_write_text
+    from ..files import atomic_write_json, atomic_write_text
     from ..kinematics.centre import joint_centre
     from ..motion import Motion
     from ..units import MM

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import atomic_write_json, atomic_write_text
 from ..units import display_unit, to_display
-from .files import atomic_write_json, atomic_write_text
 
 
 def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = None) -> dict:

@@ -2,7 +2,7 @@
 
 Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the anatomical Grood-Suntay
 flexion angle alpha of the femur relative to the tibia (seed 000 Eq. 2.18, in the bones'
-anatomical frames whichever is fixed: :mod:`kneeopt.anatomy`), and the angle at a
+anatomical frames whichever is fixed: :mod:`kneeopt.geometry.anatomy`), and the angle at a
 named point between two named points (seed 000 Eq. 2.3: delta, at A1 between
 A1->A2 and A1->B1). Each knows its value (N,) [rad or m] and Jacobian (N, nv)
 over a batch, and its admissible range.
@@ -78,7 +78,7 @@ class JointDriver(Driver):
 
 class FlexionDriver(Driver):
     """Anatomical Grood-Suntay flexion alpha = atan2(r21, r22) (seed 000 Eq. 2.18) of
-    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`), whichever bone is fixed;
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.geometry.anatomy`), whichever bone is fixed;
     the same on both sides."""
 
     def __init__(self, mech: Mechanism, name: str = "flexion"):

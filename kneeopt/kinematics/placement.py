@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DataError
+from ..geometry import inverse_pose, pose_from, rotation_angle
 from .fits import PlaneFit, fit_plane, project_onto_plane
 from .fits import fit_circle as fit_circle_2d
-from .spatial import inverse_pose, make_pose, rotation_angle
 
 
 class PlacementWarning(UserWarning):
@@ -126,7 +126,7 @@ class Placement:
 def pattern_poses(T_A_body: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """Poses (n, 4, 4) of a pattern frame at ``offset`` (3,) [m] in a body frame, same orientation."""
     T = np.asarray(T_A_body, dtype=float).reshape(-1, 4, 4)
-    return T @ make_pose(np.eye(3), np.asarray(offset, dtype=float))
+    return T @ pose_from(np.eye(3), np.asarray(offset, dtype=float))
 
 
 def _check(plane: PlaneFit, circle: CircleFit, limits: dict) -> list[str]:
@@ -206,7 +206,7 @@ def place_model(T_A_pattern: np.ndarray, radius: float, *, reference: int = 0, n
     z = n
     x = np.cross(y, z)
     R = np.column_stack([x, y, z])
-    T_A_femur = make_pose(R, c - radius * y)
-    T_A_tibia_ref = make_pose(R, c + radius * y)
+    T_A_femur = pose_from(R, c - radius * y)
+    T_A_tibia_ref = pose_from(R, c + radius * y)
     T_tibia_pattern = inverse_pose(T_A_tibia_ref) @ T[reference]
     return Placement(T_A_femur, T_tibia_pattern, plane, circle, int(reference), float(radius), msgs)

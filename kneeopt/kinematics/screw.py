@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import DataError
-from .spatial import inverse_pose
+from ..geometry import inverse_pose
 
 #: below this rotation [rad] a displacement is treated as a pure translation (axis undefined)
 MIN_ANGLE = 1e-9

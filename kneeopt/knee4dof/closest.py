@@ -23,8 +23,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import UnknownNameError
+from ..geometry import axis_angles_and_distances
 from ..kinematics.dh import _slides_xz, rrpp_poses
-from ..kinematics.spatial import axis_angles_and_distances
 from ..units import DEG, MM
 
 
@@ -115,23 +115,3 @@ def pose_errors(reached: np.ndarray, goals: np.ndarray) -> PoseErrors:
     """Axis angles (n, 3) [rad] and origin distances (n,) [m] between reached and goal poses (n, 4, 4)."""
     ang, dist = axis_angles_and_distances(reached, goals)
     return PoseErrors(ang, dist)
-
-
-#: weights of the NLP's pose error: one unit of cost per degree and per millimetre
-ANGLE_SCALE = 1.0 * DEG  # [rad]
-LENGTH_SCALE = 1.0 * MM  # [m]
-
-
-def weighted_pose_cost(reached: np.ndarray, goals: np.ndarray, angle_scale: float = ANGLE_SCALE,
-                       length_scale: float = LENGTH_SCALE) -> np.ndarray:
-    """The closest-pose NLP's metric (n,), dimensionless.
-
-    ``cost = |R - R_goal|_F^2 / (2 s_a^2) + |t - t_goal|^2 / s_l^2`` with ``s_a`` [rad] and
-    ``s_l`` [m]. For a small rotation error of angle phi, ``|R - R_goal|_F^2 / 2 = 4 (1 - cos phi) / 2
-    ~ phi^2``: one unit per ``s_a`` of rotation and per ``s_l`` of translation.
-    """
-    A = np.asarray(reached, dtype=float).reshape(-1, 4, 4)
-    B = np.asarray(goals, dtype=float).reshape(-1, 4, 4)
-    dR = A[:, :3, :3] - B[:, :3, :3]
-    dt = A[:, :3, 3] - B[:, :3, 3]
-    return (dR * dR).sum(axis=(1, 2)) / (2 * angle_scale**2) + (dt * dt).sum(axis=1) / length_scale**2

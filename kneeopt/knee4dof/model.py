@@ -291,7 +291,7 @@ def assemble(mech, q_rrpp) -> np.ndarray:
     """
     import pinocchio as pin
 
-    from ..kinematics.spatial import rpy_to_matrix
+    from ..geometry import matrix_from_rpy
 
     q = mech.pinocchio.neutral()
     q[rrpp_indices(mech)] = np.asarray(q_rrpp, dtype=float)
@@ -305,7 +305,7 @@ def assemble(mech, q_rrpp) -> np.ndarray:
         L = float(np.linalg.norm(d))
         jf = mech.joint(f"{lig}_femur")
         _, rpy = mech.joint_origin(jf)
-        R0 = rpy_to_matrix(rpy)
+        R0 = matrix_from_rpy(rpy)
         Rj = R0.T @ _rotation_between(R0[:, 0], d / L) @ R0
         js = mech.pinocchio.joints[f"{lig}_femur"]
         q[js.idx_q:js.idx_q + 4] = pin.Quaternion(Rj).normalized().coeffs()

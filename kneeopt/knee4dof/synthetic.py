@@ -13,8 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..geometry import matrix_from_rpy, pose_from
 from ..kinematics.dh import rrpp_poses
-from ..kinematics.spatial import make_pose, rpy_to_matrix
 from ..motion import Motion
 from ..units import DEG, MM
 from .ligaments import all_lengths
@@ -48,7 +48,7 @@ class SyntheticWorkspace(NamedTuple):
 
 
 def pose_from_display(xyz_mm, rpy_deg) -> np.ndarray:
-    return make_pose(rpy_to_matrix(np.asarray(rpy_deg, dtype=float) * DEG), np.asarray(xyz_mm, dtype=float) * MM)
+    return pose_from(matrix_from_rpy(np.asarray(rpy_deg, dtype=float) * DEG), np.asarray(xyz_mm, dtype=float) * MM)
 
 
 def true_insertions() -> Insertions:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..kinematics.spatial import axis_angle_to_matrix, make_pose
+from ..geometry import matrix_from_axis_angle, pose_from
 from ..units import DEG, MM
 from .boards import Board
 from .calibration import calibrate
@@ -153,7 +153,7 @@ def accuracy_study(
     for op in range(operators):
         cam_op = _synthetic_calibration(sc, cboard, rng, calibration_images, noise, blur_px) if calibration_images else camera
         # each operator sets the pattern up a little differently, facing the camera
-        R = axis_angle_to_matrix(rng.normal(size=3), np.deg2rad(rng.uniform(2.0, 8.0)))
+        R = matrix_from_axis_angle(rng.normal(size=3), np.deg2rad(rng.uniform(2.0, 8.0)))
         start = np.array([rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), distance])
         for rep in range(repeats):
             for dname, axes in DIRECTIONS.items():
@@ -162,7 +162,7 @@ def accuracy_study(
                         measured_origin = []
                         for k in range(n_steps + 1):
                             p = start + k * step * axis - R @ centre
-                            T = make_pose(R, p)
+                            T = pose_from(R, p)
                             img = sc.render([BoardView(board, T)], noise, blur_px, rng)
                             det = board.detect(img)
                             if det is None:

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
-from ..io.files import atomic_write_json
+from ..files import atomic_write_json
 
 REQUIRED_KEYS = ("camera_matrix", "dist_coeffs", "image_size")
 

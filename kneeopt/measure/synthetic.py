@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
-from ..kinematics.spatial import axis_angle_to_matrix, make_pose
+from ..geometry import matrix_from_axis_angle, pose_from
 from ..units import DEG
 from .boards import Board
 from .camera import Camera
@@ -55,8 +55,8 @@ def look_at_pose(position_m, target_m=(0.0, 0.0, 0.0), tilt_deg=(0.0, 0.0, 0.0))
     then rotated by ``tilt_deg`` = (about board x, about board y, about board z) [deg]."""
     R = np.eye(3)
     for axis, a in zip(np.eye(3), tilt_deg):
-        R = R @ axis_angle_to_matrix(axis, a * DEG)
-    return make_pose(R, np.asarray(position_m, dtype=float))
+        R = R @ matrix_from_axis_angle(axis, a * DEG)
+    return pose_from(R, np.asarray(position_m, dtype=float))
 
 
 @dataclass

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
-from ..kinematics.spatial import inverse_pose, make_pose
+from ..geometry import inverse_pose, pose_from
 from ..motion import Motion
 from .boards import Board, Detection, check_distinct, check_trackable
 from .camera import Camera
@@ -52,7 +52,7 @@ def estimate_pose(detection: Detection, camera: Camera) -> BoardPose:
     proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.camera_matrix, camera.dist_coeffs)
     rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img) ** 2, axis=1))))
     R, _ = cv2.Rodrigues(rvec)
-    return BoardPose(make_pose(R, tvec.reshape(3)), rms, len(obj))
+    return BoardPose(pose_from(R, tvec.reshape(3)), rms, len(obj))
 
 
 def detect_boards(gray: np.ndarray, boards: list[Board]) -> list[Detection | None]:

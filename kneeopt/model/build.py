@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..kinematics.spatial import rpy_to_matrix
+from ..geometry import matrix_from_rpy
 from .mechanism import Joint, Mechanism
 
 _AXES = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
@@ -93,7 +93,7 @@ def build_model(mech: Mechanism) -> PinocchioModel:
     for j in mech.joints:
         pj, M_pj_parent = place[j.parent]
         xyz, rpy = mech.joint_origin(j)
-        R = rpy_to_matrix(rpy)
+        R = matrix_from_rpy(rpy)
         child_offset = pin.SE3.Identity()
         if j.pivot:
             centre = mech.point_xyz(j.pivot[0])

@@ -17,8 +17,8 @@ from functools import cached_property
 
 import numpy as np
 
-from ..anatomy import Anatomy, assumed_anatomy
 from ..errors import ModelError, UnknownNameError
+from ..geometry import Anatomy, assumed_anatomy
 from ..units import display_unit, from_display, to_display
 
 JOINT_TYPES = ("fixed", "revolute", "continuous", "prismatic", "spherical", "floating")
@@ -152,8 +152,8 @@ class Mechanism:
         File the mechanism was read from, for messages.
     anatomy : Anatomy
         Which of the two is the femur and which the tibia, the side and the bones' anatomical
-        axes (:mod:`kneeopt.anatomy`); independent of which body is fixed. Default (None given):
-        the convention of :func:`kneeopt.anatomy.assumed_anatomy`, marked as not declared.
+        axes (:mod:`kneeopt.geometry.anatomy`); independent of which body is fixed. Default (None given):
+        the convention of :func:`kneeopt.geometry.anatomy.assumed_anatomy`, marked as not declared.
     """
 
     name: str

@@ -18,8 +18,8 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from ..anatomy import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
 from ..errors import AnatomyWarning, ModelError
+from ..geometry import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
 from .mechanism import (
     CLOSURE_KINDS,
     JOINT_TYPES,
@@ -479,6 +479,6 @@ def mechanism_to_urdf(mech: Mechanism) -> str:
 
 def save_mechanism(mech: Mechanism, path) -> Path:
     """Write the mechanism as URDF (atomically)."""
-    from ..io.files import atomic_write_text
+    from ..files import atomic_write_text
 
     return atomic_write_text(path, mechanism_to_urdf(mech))

@@ -24,10 +24,10 @@ from .problem import (
     solve_nlp,
 )
 from .terms import GroodSuntayTerm, PoseTerm, ProbeLengthTerm, RegularisationTerm, ResidualTerm, TermOutput
-from .twin import CasadiTwin, Placement
+from .twin import CasadiTwin
 
 __all__ = [
     "BuildContext", "BuiltNLP", "CasadiTwin", "FreeParameter", "GroodSuntayTerm", "MultiStart", "NLPSolution",
-    "Placement", "PoseTerm", "ProbeLengthTerm", "Problem", "RegularisationTerm", "ResidualTerm", "Sample",
+    "PoseTerm", "ProbeLengthTerm", "Problem", "RegularisationTerm", "ResidualTerm", "Sample",
     "SolverOptions", "StartResult", "TermOutput", "Variable", "build_nlp", "solve_nlp",
 ]

@@ -282,7 +282,7 @@ def write_estimation(res: EstimationResult, out_dir) -> list[Path]:
     failure status and the last iterate) is written, and stale fit files (and ``fit.png``,
     which the views draw, :mod:`kneeopt.viz.problem_figures`) are removed.
     """
-    from ..io.files import atomic_write_json
+    from ..files import atomic_write_json
     from ..model import save_mechanism
 
     out = Path(out_dir)

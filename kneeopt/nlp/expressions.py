@@ -2,7 +2,7 @@
 
 The same equations as :mod:`kneeopt.kinematics.closures` and
 :mod:`kneeopt.kinematics.drivers` (which evaluate them with Pinocchio and coal),
-written once more over :class:`~kneeopt.nlp.twin.Placement` objects so that they
+written once more over :class:`~kneeopt.geometry.symbolic.Placement` objects so that they
 can enter an NLP. Lengths are returned in metres, angles in radians.
 """
 
@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..anatomy import SIDE_SIGNS
 from ..errors import UnknownNameError
+from ..geometry.symbolic import Placement, anatomical_pose
 from ..kinematics.drivers import FLEXION_NAMES
 from ..model.mechanism import Closure, Mechanism
-from .twin import Placement
 
 
 def closure_expression(mech: Mechanism, c: Closure, frames: dict[str, Placement], theta, index) -> object:
@@ -29,19 +28,6 @@ def closure_expression(mech: Mechanism, c: Closure, frames: dict[str, Placement]
     plane_link = mech.point(c.point2).link
     n = frames[plane_link].R @ ca.DM(c.normal)
     return ca.dot(n, p1 - p2) - theta[index(c.radius)]
-
-
-def relative_pose(frames: dict[str, Placement], fixed: str, moving: str) -> Placement:
-    """``T_fixed_moving`` from world placements."""
-    return frames[fixed].inverse() * frames[moving]
-
-
-def anatomical_pose(frames: dict[str, Placement], anatomy) -> Placement:
-    """``A_tibia^-1 T_tibia_femur A_femur``: the femur's anatomical frame in the tibia's
-    (:mod:`kneeopt.anatomy`), from world placements, whichever bone is fixed."""
-    T = relative_pose(frames, anatomy.tibia, anatomy.femur)
-    At, Af = ca.DM(anatomy.A_tibia), ca.DM(anatomy.A_femur)
-    return Placement(At.T @ T.R @ Af, At.T @ T.p)
 
 
 def driver_expression(mech: Mechanism, name: str, frames: dict[str, Placement], q, pin_joints) -> tuple[object, str]:
@@ -73,27 +59,3 @@ def probe_length(mech: Mechanism, name: str, frames: dict[str, Placement]):
     pr = mech.probe(name)
     d = frames[pr.point1].p - frames[pr.point2].p
     return ca.sqrt(ca.dot(d, d))
-
-
-def grood_suntay_expressions(T: Placement, side: str = "right") -> dict[str, object]:
-    """alpha, beta, gamma [rad] (seed 000 Eq. 2.17-2.19, cos beta > 0) and px, py, pz [m] of a pose.
-
-    ``beta = atan2(r23, sqrt(r21^2 + r22^2))`` (equal to Eq. 2.17 for a rotation matrix, and
-    smooth), ``alpha = atan2(r21, r22)``, ``gamma = atan2(-r13, r33)``; on a left knee beta,
-    gamma and pz are negated (:data:`kneeopt.anatomy.SIDE_SIGNS`).
-    """
-    R, p = T.R, T.p
-    s = SIDE_SIGNS[side]
-    return {
-        "alpha": ca.atan2(R[1, 0], R[1, 1]),
-        "beta": s[1] * ca.atan2(R[1, 2], ca.sqrt(R[1, 0] ** 2 + R[1, 1] ** 2)),
-        "gamma": s[2] * ca.atan2(-R[0, 2], R[2, 2]),
-        "px": p[0],
-        "py": p[1],
-        "pz": s[5] * p[2],
-    }
-
-
-def anatomical_grood_suntay(frames: dict[str, Placement], anatomy) -> dict[str, object]:
-    """The anatomical Grood-Suntay values of a mechanism's bones (as :meth:`kneeopt.Motion.grood_suntay`)."""
-    return grood_suntay_expressions(anatomical_pose(frames, anatomy), anatomy.side)

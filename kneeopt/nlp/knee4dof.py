@@ -313,7 +313,7 @@ def run_knee4dof(spec: Knee4DofSpec, progress=None) -> dict:
         goals = placed.goals(W)
         placement_info.update(placed.to_display())
     else:
-        from ..kinematics.spatial import inverse_pose
+        from ..geometry import inverse_pose
 
         T_A_f = pose_from_display(pl["femur_xyz_mm"], pl["femur_rpy_deg"])
         T_t_B = pose_from_display(pl["pattern_xyz_mm"], pl["pattern_rpy_deg"])
@@ -436,7 +436,7 @@ def write_knee4dof(out: dict, out_dir) -> list:
     import csv
     import io
 
-    from ..io.files import atomic_write_json, atomic_write_text
+    from ..files import atomic_write_json, atomic_write_text
 
     out_dir = Path(out_dir)
     res, a = out["result"], out["arrays"]

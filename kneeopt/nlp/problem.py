@@ -30,9 +30,10 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DataError, SolverError, UnknownNameError
+from ..geometry.symbolic import relative_pose
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit
-from .expressions import closure_expression, driver_expression, probe_length, relative_pose
+from .expressions import closure_expression, driver_expression, probe_length
 from .terms import ResidualTerm
 from .twin import CasadiTwin
 

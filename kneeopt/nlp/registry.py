@@ -13,7 +13,7 @@ How to add a problem kind
    with ``table.done()`` so unknown keys are refused) and returns any object describing the
    problem; ``run(spec, out_dir, progress)`` builds the NLP (usually a
    :class:`~kneeopt.nlp.problem.Problem` given to :func:`~kneeopt.nlp.problem.build_nlp` and
-   :func:`~kneeopt.nlp.problem.solve_nlp`), writes its files through :mod:`kneeopt.io.files`
+   :func:`~kneeopt.nlp.problem.solve_nlp`), writes its files through :mod:`kneeopt.files`
    (atomic) and returns a :class:`RunReport`.
 2. Register an instance with :func:`register_kind` at import time, and add the module's
    dotted name to :data:`KIND_MODULES` so the CLI imports it.
@@ -206,16 +206,6 @@ def registered_kinds() -> list[str]:
     return sorted(_KINDS)
 
 
-def get_kind(name: str) -> ProblemKind:
-    _import_kinds()
-    try:
-        return _KINDS[name]
-    except KeyError:
-        from ..errors import UnknownNameError
-
-        raise UnknownNameError("problem kind", name, sorted(_KINDS)) from None
-
-
 @dataclass
 class LoadedProblem:
     kind: ProblemKind
@@ -243,9 +233,3 @@ def load_problem(path) -> LoadedProblem:
     spec = kind.load(t, t.source)
     t.done()
     return LoadedProblem(kind, spec, t.source)
-
-
-def run_problem(path, out_dir, progress=None) -> RunReport:
-    """Load, solve and write the outputs of a problem file (any registered kind)."""
-    lp = load_problem(path)
-    return lp.kind.run(lp.spec, Path(out_dir), progress)

@@ -24,9 +24,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..geometry.symbolic import anatomical_grood_suntay
 from ..units import DEG, MM, to_display
 from .estimation import EstimationSpec, initial_configurations
-from .expressions import anatomical_grood_suntay, closure_expression, driver_expression
+from .expressions import closure_expression, driver_expression
 from .terms import GS_UNITS
 from .twin import CasadiTwin
 
@@ -176,7 +177,7 @@ def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_no
 def write_sensitivity(res: SensitivityResult, out_dir) -> list[Path]:
     """``sensitivity.csv`` (parameter, sigma_plus_percent, sigma_minus_percent, sigma_percent,
     sigma_linear_percent, note), ``sensitivity_matrix.csv`` and ``singular_values.csv``."""
-    from ..io.files import atomic_write_text
+    from ..files import atomic_write_text
 
     out = Path(out_dir)
 

@@ -36,10 +36,9 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DataError, UnknownNameError
+from ..geometry.symbolic import anatomical_grood_suntay, vee
 from ..motion import Motion
 from ..units import DEG, MM
-from .expressions import anatomical_grood_suntay
-from .twin import vee
 
 GS_QUANTITIES = ("alpha", "beta", "gamma", "px", "py", "pz")
 GS_UNITS = {"alpha": "deg", "beta": "deg", "gamma": "deg", "px": "mm", "py": "mm", "pz": "mm"}

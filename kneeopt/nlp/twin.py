@@ -29,86 +29,18 @@ import casadi as ca
 import numpy as np
 
 from ..errors import UnknownNameError
+from ..geometry.symbolic import (
+    Placement,
+    matrix_from_axis_angle,
+    matrix_from_quaternion_xyzw,
+    matrix_from_rpy,
+    quaternion_multiply_xyzw,
+    quaternion_xyzw_from_cayley,
+    vee,
+)
 from ..model.mechanism import Mechanism
 
 _AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-
-
-# --------------------------------------------------------------------------- small symbolic SO(3)/SE(3) helpers
-
-
-def rpy_matrix(r, p, y):
-    """URDF roll-pitch-yaw ``Rz(y) Ry(p) Rx(r)`` as a 3x3 CasADi expression."""
-    cr, sr, cp, sp, cy, sy = ca.cos(r), ca.sin(r), ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
-    return ca.vertcat(
-        ca.horzcat(cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        ca.horzcat(sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        ca.horzcat(-sp, cp * sr, cp * cr),
-    )
-
-
-def quat_matrix(q):
-    """Rotation of a unit quaternion ``q`` = (x, y, z, w), Pinocchio's order."""
-    x, y, z, w = q[0], q[1], q[2], q[3]
-    return ca.vertcat(
-        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
-
-
-def quat_multiply(a, b):
-    """Hamilton product of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a[0], a[1], a[2], a[3]
-    bx, by, bz, bw = b[0], b[1], b[2], b[3]
-    return ca.vertcat(
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
-def cayley_quaternion(w):
-    """Unit quaternion (x, y, z, w) of the Cayley map of a rotation vector ``w`` (3,).
-
-    ``(w/2, 1) / |(w/2, 1)|``: rotation angle ``2 atan(|w|/2)``, equal to ``exp(w)`` to first order.
-    """
-    h = w / 2
-    n = ca.sqrt(1 + ca.dot(h, h))
-    return ca.vertcat(h, 1) / n
-
-
-def axis_angle(axis, angle):
-    """Rotation by ``angle`` about a fixed unit ``axis`` (3 floats), as an expression."""
-    K = ca.DM([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
-
-
-def vee(S):
-    """(3,) vector of the skew-symmetric part of a 3x3 expression: ``vee((S - S^T) / 2)``."""
-    return ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]) / 2
-
-
-@dataclass(frozen=True)
-class Placement:
-    """A symbolic rigid transform: ``x_parent = R @ x_child + p``; ``R`` 3x3, ``p`` 3x1 expressions [m]."""
-
-    R: object
-    p: object
-
-    def __mul__(self, other: Placement) -> Placement:
-        return Placement(self.R @ other.R, self.R @ other.p + self.p)
-
-    def act(self, x):
-        return self.R @ x + self.p
-
-    def inverse(self) -> Placement:
-        return Placement(self.R.T, -(self.R.T @ self.p))
-
-    @staticmethod
-    def identity(kind=ca.SX) -> Placement:
-        return Placement(kind.eye(3), kind.zeros(3, 1))
 
 
 # --------------------------------------------------------------------------- the twin
@@ -178,15 +110,15 @@ class CasadiTwin:
     def _joint_motion(self, j: _TwinJoint, q) -> Placement:
         qj = q[j.idx_q:j.idx_q + j.nq]
         if j.type in ("revolute", "continuous"):
-            return Placement(axis_angle(j.axis, qj[0]), ca.SX.zeros(3, 1) if isinstance(q, ca.SX) else ca.MX.zeros(3, 1))
+            return Placement(matrix_from_axis_angle(j.axis, qj[0]), ca.SX.zeros(3, 1) if isinstance(q, ca.SX) else ca.MX.zeros(3, 1))
         if j.type == "prismatic":
             eye = ca.SX.eye(3) if isinstance(q, ca.SX) else ca.MX.eye(3)
             return Placement(eye, ca.DM(j.axis) * qj[0])
         if j.type == "spherical":
             zero = ca.SX.zeros(3, 1) if isinstance(q, ca.SX) else ca.MX.zeros(3, 1)
-            return Placement(quat_matrix(qj), zero)
+            return Placement(matrix_from_quaternion_xyzw(qj), zero)
         if j.type == "floating":
-            return Placement(quat_matrix(qj[3:7]), qj[0:3])
+            return Placement(matrix_from_quaternion_xyzw(qj[3:7]), qj[0:3])
         raise AssertionError(j.type)
 
     def placements(self, q, theta) -> dict[str, Placement]:
@@ -210,7 +142,7 @@ class CasadiTwin:
         world: dict[str, Placement] = {mech.root_link: Placement.identity(kind)}
         for j in mech.joints:
             parent = world[j.parent]
-            R = rpy_matrix(*(self._param(theta, n) for n in j.origin[3:]))
+            R = matrix_from_rpy(*(self._param(theta, n) for n in j.origin[3:]))
             child_offset = Placement.identity(kind)
             if j.pivot:
                 M_parent_joint = Placement(R, self._point(theta, j.pivot[0]))
@@ -247,10 +179,10 @@ class CasadiTwin:
             if j.type in ("revolute", "continuous", "prismatic"):
                 parts.append(qj + vj)
             elif j.type == "spherical":
-                parts.append(quat_multiply(qj, cayley_quaternion(vj)))
+                parts.append(quaternion_multiply_xyzw(qj, quaternion_xyzw_from_cayley(vj)))
             else:
-                parts.append(ca.vertcat(qj[0:3] + quat_matrix(qj[3:7]) @ vj[0:3],
-                                        quat_multiply(qj[3:7], cayley_quaternion(vj[3:6]))))
+                parts.append(ca.vertcat(qj[0:3] + matrix_from_quaternion_xyzw(qj[3:7]) @ vj[0:3],
+                                        quaternion_multiply_xyzw(qj[3:7], quaternion_xyzw_from_cayley(vj[3:6]))))
             last = j.idx_q + j.nq
         return ca.vertcat(*parts) if parts else ca.SX.zeros(0, 1)
 

@@ -23,7 +23,7 @@ def _plt():
 
 def save(fig, path) -> None:
     """Write ``fig`` to ``path`` atomically (PNG or SVG by suffix) and close it."""
-    from ..io.files import atomic_save_figure
+    from ..files import atomic_save_figure
 
     atomic_save_figure(fig, path, dpi=150, bbox_inches="tight")
     _plt().close(fig)
@@ -215,7 +215,7 @@ def pose_errors(goal, reached) -> tuple[np.ndarray, np.ndarray]:
         from ..errors import DataError
 
         raise DataError(f"goal has {len(G)} poses, reached {len(R)}")
-    from ..kinematics.spatial import axis_angles_and_distances
+    from ..geometry import axis_angles_and_distances
 
     return axis_angles_and_distances(G, R)
 

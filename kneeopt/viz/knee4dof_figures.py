@@ -81,7 +81,7 @@ def write_knee4dof_figures(out: dict, out_dir) -> list[Path]:
     """``pose_error.png``, ``ligament_lengths.png``, ``adjustment.png``, ``adjustment_error.png``."""
     import matplotlib.pyplot as plt
 
-    from ..io.files import atomic_save_figure
+    from ..files import atomic_save_figure
 
     a = out["arrays"]
     out_dir = Path(out_dir)

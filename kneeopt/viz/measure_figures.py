@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.files import atomic_save_figure
+from ..files import atomic_save_figure
 from ..units import DEG, MM
 
 

@@ -73,7 +73,7 @@ def save_fit_figure(fitted, reference, path, title: str | None = None, offset_mm
     """Write :func:`fit_figure` atomically to ``path`` (PNG or SVG by suffix); returns the path."""
     import matplotlib.pyplot as plt
 
-    from ..io.files import atomic_save_figure
+    from ..files import atomic_save_figure
 
     fig = fit_figure(fitted, reference, title, offset_mm, others, dense)
     try:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import KneeoptError
-from ..kinematics.spatial import inverse_pose, rotation_angle
+from ..geometry import inverse_pose, rotation_angle
 from ..model.mechanism import Mechanism
 from ..motion import Motion
 

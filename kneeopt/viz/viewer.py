@@ -637,7 +637,7 @@ class Viewer:
 
     def save_html(self, path) -> Path:
         """Write :meth:`static_html` atomically to ``path``."""
-        from ..io.files import atomic_write_text
+        from ..files import atomic_write_text
 
         return atomic_write_text(path, self.static_html())
 

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import OutputError
+from .errors import OutputError
 
 #: the file listing what a run wrote into its output folder
 MANIFEST = "kneeopt-manifest.json"
@@ -251,7 +251,7 @@ def _now() -> str:
 
 
 def _version() -> str:
-    from .. import __version__
+    from .version import __version__
 
     return __version__
 
@@ -377,7 +377,7 @@ class OutputFolder:
                 shutil.rmtree(self.stage, ignore_errors=True)
 
     def _reason(self, exc: BaseException) -> str:
-        from ..errors import KneeoptError
+        from .errors import KneeoptError
 
         if isinstance(exc, KneeoptError):
             return str(exc)

@@ -17,7 +17,7 @@ both sides alpha is flexion (+), beta adduction (+), gamma internal rotation (+)
 the femur origin's lateral (+) offset: a left knee that mirrors a right knee gives the
 same six numbers.
 
-numpy only; no other kneeopt layer is imported but the errors and the spatial helpers.
+numpy only; nothing of kneeopt is imported but the errors and the rest of :mod:`kneeopt.geometry`.
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DataError
-from .kinematics.spatial import grood_suntay_array, grood_suntay_matrix, inverse_pose
+from ..errors import DataError
+from .grood_suntay import grood_suntay_from_poses, matrix_from_grood_suntay
+from .transforms import inverse_pose
 
 SIDES = ("right", "left")
 ROLES = ("anterior", "proximal", "lateral")
@@ -209,7 +210,7 @@ class Anatomy:
 
     def grood_suntay(self, poses, fixed: str, moving: str) -> np.ndarray:
         """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] with their anatomical meaning on either side."""
-        return grood_suntay_array(self.anatomical_poses(poses, fixed, moving)) * SIDE_SIGNS[self.side]
+        return grood_suntay_from_poses(self.anatomical_poses(poses, fixed, moving)) * SIDE_SIGNS[self.side]
 
     def poses_from_grood_suntay(self, gs, fixed: str, moving: str) -> np.ndarray:
         """Inverse of :meth:`grood_suntay`: poses ``T_fixed_moving`` (n, 4, 4) from (n, 6) values [rad, m]."""
@@ -218,7 +219,7 @@ class Anatomy:
         At, Af = self.A_tibia, self.A_femur
         T = np.tile(np.eye(4), (len(g), 1, 1))
         for i, (a, b, c) in enumerate(g[:, :3]):
-            T[i, :3, :3] = At @ grood_suntay_matrix(a, b, c) @ Af.T
+            T[i, :3, :3] = At @ matrix_from_grood_suntay(a, b, c) @ Af.T
         T[:, :3, 3] = g[:, 3:] @ At.T
         return inverse_pose(T) if femur_fixed else T
 

@@ -1,0 +1,71 @@
+"""Grood-Suntay angles (numpy): seed 000 Eq. 2.16-2.19.
+
+The anatomical meaning (which bone, which side) is added by :class:`kneeopt.geometry.anatomy.Anatomy`;
+the CasADi form is :func:`kneeopt.geometry.symbolic.grood_suntay_from_pose`. Angles in radians,
+lengths in metres.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class GroodSuntay(NamedTuple):
+    """Grood-Suntay angles [rad] and translation [m] of seed 000 Eq. 2.16-2.19.
+
+    alpha: flexion(+)/extension(-); beta: adduction(+)/abduction(-);
+    gamma: internal(+)/external(-) rotation; p: translation (3,) of the moving
+    frame's origin in the fixed frame.
+    """
+
+    alpha: float
+    beta: float
+    gamma: float
+    p: np.ndarray
+
+
+def matrix_from_grood_suntay(alpha: float, beta: float, gamma: float) -> np.ndarray:
+    """Rotation matrix of seed 000 Eq. 2.16."""
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    cb, sb = np.cos(beta), np.sin(beta)
+    cg, sg = np.cos(gamma), np.sin(gamma)
+    return np.array(
+        [
+            [ca * cg + sa * sb * sg, -sa * cg + ca * sb * sg, -cb * sg],
+            [sa * cb, ca * cb, sb],
+            [ca * sg - sa * sb * cg, -sa * sg - ca * sb * cg, cb * cg],
+        ]
+    )
+
+
+def grood_suntay_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
+    """Angles (alpha, beta, gamma) [rad] of a rotation matrix, Eq. 2.17-2.19 (cos beta > 0 branch)."""
+    R = np.asarray(R, dtype=float)
+    r23 = float(np.clip(R[1, 2], -1.0, 1.0))
+    beta = np.arctan2(r23, np.sqrt(max(0.0, 1.0 - r23 * r23)))
+    cb = np.cos(beta)
+    alpha = np.arctan2(R[1, 0] / cb, R[1, 1] / cb)
+    gamma = np.arctan2(-R[0, 2] / cb, R[2, 2] / cb)
+    return float(alpha), float(beta), float(gamma)
+
+
+def grood_suntay_from_pose(T: np.ndarray) -> GroodSuntay:
+    """Grood-Suntay decomposition of a pose ``T_fixed_moving`` (4, 4)."""
+    a, b, g = grood_suntay_from_matrix(T[:3, :3])
+    return GroodSuntay(a, b, g, np.array(T[:3, 3], dtype=float))
+
+
+def grood_suntay_from_poses(T: np.ndarray) -> np.ndarray:
+    """Vectorised decomposition of poses (n, 4, 4) into (n, 6): alpha, beta, gamma [rad], px, py, pz [m]."""
+    T = np.asarray(T, dtype=float)
+    r23 = np.clip(T[:, 1, 2], -1.0, 1.0)
+    beta = np.arctan2(r23, np.sqrt(np.maximum(0.0, 1.0 - r23 * r23)))
+    alpha = np.arctan2(T[:, 1, 0], T[:, 1, 1])
+    gamma = np.arctan2(-T[:, 0, 2], T[:, 2, 2])
+    return np.column_stack([alpha, beta, gamma, T[:, :3, 3]])
+
+
+__all__ = ["GroodSuntay", "grood_suntay_from_matrix", "grood_suntay_from_pose", "grood_suntay_from_poses",
+           "matrix_from_grood_suntay"]
