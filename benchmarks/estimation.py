@@ -50,7 +50,7 @@ def exact_objective(spec, values_si: dict) -> float:
 
 
 def make_baseline_objective(spec, names, grid_points=1441, signs=(-1, 1), penalty=1e3):
-    from kneeopt.kinematics.spatial import grood_suntay_array
+    from kneeopt.geometry import grood_suntay_from_poses
     from kneeopt.kinematics.vector_method import SphericalKneeGeometry, vector_method
     from kneeopt.units import MM
 
@@ -73,7 +73,7 @@ def make_baseline_objective(spec, names, grid_points=1441, signs=(-1, 1), penalt
         T = np.tile(np.eye(4), (int(ok.sum()), 1, 1))
         T[:, :3, :3] = r.R[ok]
         T[:, :3, 3] = r.p[ok]
-        gs = grood_suntay_array(T)
+        gs = grood_suntay_from_poses(T)
         a = gs[:, 0]
         o = np.argsort(a)
         a = a[o]
