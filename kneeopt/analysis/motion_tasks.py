@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import DataError
-from ..geometry import rotation_angle
+from ..geometry import axis_angle_from_matrix, rotation_angle
 from ..kinematics.fits import (
     CircleFit,
     CommonRadiusFit,
@@ -42,7 +42,12 @@ from ..kinematics.fits import (
     fit_sphere,
     project_onto_plane,
 )
-from ..kinematics.screw import LinesPoint, ScrewAxes, closest_point_to_lines, rotation_axis_angle, successive_screw_axes
+from ..kinematics.screw import (
+    LinesPoint,
+    ScrewAxes,
+    closest_point_to_lines,
+    successive_screw_axes,
+)
 from ..motion import Motion
 from ..units import DEG, MM
 
@@ -252,14 +257,14 @@ def analyze_mt2(motion: Motion, neutral="first", internal_axis=None) -> MT2Resul
     Rs = motion.rotations
     rod = []
     for R in Rs:
-        s, th = rotation_axis_angle(R)
+        s, th = axis_angle_from_matrix(R)
         rod.append(np.tan(th / 2.0) * s if th < np.pi - 1e-9 else np.full(3, np.inf))
     rod = np.array(rod)
     u = rod / np.linalg.norm(rod, axis=1, keepdims=True).clip(1e-300)
     succ = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
     vecs = []
     for R in Rs:
-        s, th = rotation_axis_angle(Rs[ref].T @ R)
+        s, th = axis_angle_from_matrix(Rs[ref].T @ R)
         vecs.append(s * th)
     vecs = np.array(vecs)
     if np.abs(vecs).max() < 1e-12:

@@ -24,6 +24,7 @@ from .grood_suntay import (
     matrix_from_grood_suntay,
 )
 from .rotations import (
+    axis_angle_from_matrix,
     matrix_from_axis_angle,
     matrix_from_quaternion,
     matrix_from_rpy,
@@ -41,7 +42,7 @@ from .transforms import (
 
 __all__ = [
     "ROLES", "SIDES", "SIDE_SIGNS", "AbsoluteOrientation", "Anatomy", "GroodSuntay", "assumed_anatomy", "axis_text",
-    "axis_angles_and_distances", "bone_axes", "grood_suntay_from_matrix", "grood_suntay_from_pose",
+    "axis_angle_from_matrix", "axis_angles_and_distances", "bone_axes", "grood_suntay_from_matrix", "grood_suntay_from_pose",
     "grood_suntay_from_poses", "horn_absolute_orientation", "inverse_pose", "matrix_from_axis_angle",
     "matrix_from_grood_suntay", "matrix_from_quaternion", "matrix_from_rpy", "parse_axis", "pose_from",
     "rotation_angle", "rpy_from_matrix", "skew",

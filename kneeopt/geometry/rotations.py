@@ -58,6 +58,29 @@ def matrix_from_axis_angle(axis, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
 
 
+def axis_angle_from_matrix(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix (seed 001 Eq. 3.46-3.49); inverse of
+    :func:`matrix_from_axis_angle`.
+
+    Near pi, where Eq. 3.46 loses precision, the axis comes from the symmetric part.
+    """
+    R = np.asarray(R, float)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = 0.5 * np.linalg.norm(w)
+    c = 0.5 * (np.trace(R) - 1.0)
+    angle = float(np.arctan2(s, c))
+    if s > 1e-6:
+        return w / (2.0 * s), angle
+    if c > 0:  # no rotation: any axis
+        return np.array([0.0, 0.0, 1.0]), angle
+    B = 0.5 * (R + np.eye(3))  # = s s^T at angle pi
+    k = int(np.argmax(np.diag(B)))
+    axis = B[:, k] / np.sqrt(B[k, k])
+    if w @ axis < 0:
+        axis = -axis
+    return axis / np.linalg.norm(axis), angle
+
+
 def matrix_from_quaternion(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``q = (q0, qx, qy, qz)`` (scalar first), seed 000 Eq. 2.14.
 
@@ -74,5 +97,5 @@ def matrix_from_quaternion(q) -> np.ndarray:
     )
 
 
-__all__ = ["matrix_from_axis_angle", "matrix_from_quaternion", "matrix_from_rpy", "rotation_angle", "rpy_from_matrix",
+__all__ = ["axis_angle_from_matrix", "matrix_from_axis_angle", "matrix_from_quaternion", "matrix_from_rpy", "rotation_angle", "rpy_from_matrix",
            "skew"]

@@ -1,1 +1,10 @@
-"""Result files: atomic writing, motion and result formats."""
+"""Result and data files: OpenSim ``.sto`` motions, sweep tables, numeric CSV tables.
+
+Atomic writes, strict JSON and output folders are at the bottom, in :mod:`kneeopt.files`.
+"""
+
+from .sto import StoHeaderWarning, StoTable, read_sto, read_sto_motion
+from .sweep import sweep_summary, write_sweep
+from .tables import read_table
+
+__all__ = ["StoHeaderWarning", "StoTable", "read_sto", "read_sto_motion", "read_table", "sweep_summary", "write_sweep"]

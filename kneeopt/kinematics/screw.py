@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import DataError
-from ..geometry import inverse_pose
+from ..geometry import axis_angle_from_matrix, inverse_pose
 
 #: below this rotation [rad] a displacement is treated as a pure translation (axis undefined)
 MIN_ANGLE = 1e-9
@@ -56,28 +56,6 @@ class ScrewAxis(NamedTuple):
         return self.translation / self.angle if self.angle > 0 else np.inf
 
 
-def rotation_axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
-    """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix (Eq. 3.46-3.49).
-
-    Near pi, where Eq. 3.46 loses precision, the axis comes from the symmetric part.
-    """
-    R = np.asarray(R, float)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = 0.5 * np.linalg.norm(w)
-    c = 0.5 * (np.trace(R) - 1.0)
-    angle = float(np.arctan2(s, c))
-    if s > 1e-6:
-        return w / (2.0 * s), angle
-    if c > 0:  # no rotation: any axis
-        return np.array([0.0, 0.0, 1.0]), angle
-    B = 0.5 * (R + np.eye(3))  # = s s^T at angle pi
-    k = int(np.argmax(np.diag(B)))
-    axis = B[:, k] / np.sqrt(B[k, k])
-    if w @ axis < 0:
-        axis = -axis
-    return axis / np.linalg.norm(axis), angle
-
-
 def screw_axis(D: np.ndarray, min_angle: float = MIN_ANGLE) -> ScrewAxis:
     """Screw axis of a displacement ``D`` (4, 4).
 
@@ -89,7 +67,7 @@ def screw_axis(D: np.ndarray, min_angle: float = MIN_ANGLE) -> ScrewAxis:
     if D.shape != (4, 4):
         raise DataError(f"a displacement must be a 4x4 matrix, got {D.shape}")
     R, t = D[:3, :3], D[:3, 3]
-    s, angle = rotation_axis_angle(R)
+    s, angle = axis_angle_from_matrix(R)
     if angle < min_angle:
         n = np.linalg.norm(t)
         d = t / n if n > 0 else np.array([0.0, 0.0, 1.0])
