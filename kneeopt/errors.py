@@ -37,7 +37,7 @@ class UnknownNameError(KneeoptError, KeyError):
         super().__init__(f"unknown {kind} '{name}'; valid: {shown}")
 
     def __str__(self) -> str:  # KeyError would quote the message
-        return self.args[0]
+        return str(self.args[0])
 
 
 class DataError(KneeoptError, ValueError):
@@ -51,7 +51,7 @@ class DriverRangeError(KneeoptError, ValueError):
 class InfeasiblePoseError(KneeoptError):
     """No real solution of the closure equations at the requested value."""
 
-    def __init__(self, message: str, *, driver_value=None, residual: float | None = None,
+    def __init__(self, message: str, *, driver_value: float | None = None, residual: float | None = None,
                  fold: float | None = None):
         super().__init__(message)
         self.driver_value = driver_value
@@ -62,7 +62,7 @@ class InfeasiblePoseError(KneeoptError):
 class SolverError(KneeoptError):
     """A numerical solver (IPOPT, Newton) failed; the problem is kept for inspection."""
 
-    def __init__(self, message: str, *, problem=None, status: str | None = None):
+    def __init__(self, message: str, *, problem: object = None, status: str | None = None):
         super().__init__(message)
         self.problem = problem
         self.status = status

@@ -31,11 +31,19 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable, Collection, Iterable, Sequence
 from pathlib import Path
+from types import TracebackType
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 
 from .errors import OutputError
+
+#: a file or folder name as the caller gives it
+StrPath: TypeAlias = "str | os.PathLike[str]"
+#: a manifest (the JSON document of ``kneeopt-manifest.json``) as read
+Manifest: TypeAlias = dict[str, Any]
 
 #: the file listing what a run wrote into its output folder
 MANIFEST = "kneeopt-manifest.json"
@@ -51,7 +59,7 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path, data: bytes) -> Path:
+def atomic_write_bytes(path: StrPath, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -72,11 +80,11 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     return path
 
 
-def atomic_write_text(path, text: str) -> Path:
+def atomic_write_text(path: StrPath, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _key(k):
+def _key(k: object) -> object:
     if isinstance(k, np.generic):
         k = k.item()
     if isinstance(k, Path):
@@ -86,7 +94,7 @@ def _key(k):
     return k
 
 
-def strict_json_value(o):
+def strict_json_value(o: object) -> object:
     """``o`` with numpy arrays and scalars as Python values, paths as text and every NaN or
     infinity as ``None``; raises ``TypeError`` for anything JSON cannot hold."""
     if o is None or isinstance(o, (bool, str)):
@@ -108,17 +116,17 @@ def strict_json_value(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def strict_json_text(obj) -> str:
+def strict_json_text(obj: object) -> str:
     """Strict JSON text of ``obj`` (NaN and infinities written as ``null``), indented, with a final newline."""
     return json.dumps(strict_json_value(obj), indent=2, allow_nan=False) + "\n"
 
 
-def atomic_write_json(path, obj) -> Path:
+def atomic_write_json(path: StrPath, obj: object) -> Path:
     """Write ``obj`` as strict JSON (:func:`strict_json_text`) atomically to ``path``."""
     return atomic_write_text(path, strict_json_text(obj))
 
 
-def atomic_save_figure(fig, path, **kwargs) -> Path:
+def atomic_save_figure(fig: Any, path: StrPath, **kwargs: Any) -> Path:
     """Save a matplotlib figure atomically (format from the suffix)."""
     import io as _io
 
@@ -156,7 +164,7 @@ def _check_creatable(path: Path, what: str) -> None:
         raise OutputError(f"{what} {path}: cannot be created, folder {parent} is not writable")
 
 
-def check_output_file(path, flag: str = "--out") -> Path:
+def check_output_file(path: StrPath | None, flag: str = "--out") -> Path:
     """Check, without writing anything, that a single output file can be written at ``path``.
 
     Refuses ``''``, an existing folder, and a path whose folder cannot be created or written;
@@ -179,7 +187,7 @@ def check_output_file(path, flag: str = "--out") -> Path:
     return p
 
 
-def _safe_relative(rel) -> str | None:
+def _safe_relative(rel: object) -> str | None:
     """A manifest entry as a relative POSIX path inside the folder, or None if it points elsewhere."""
     if not isinstance(rel, str) or not rel:
         return None
@@ -189,7 +197,7 @@ def _safe_relative(rel) -> str | None:
     return Path(rel).as_posix()
 
 
-def read_manifest(folder) -> dict | None:
+def read_manifest(folder: StrPath) -> Manifest | None:
     """The manifest of an output folder (``kneeopt-manifest.json``), or None when there is none.
 
     Raises :class:`OutputError` for a manifest that is not one of kneeopt's.
@@ -204,7 +212,7 @@ def read_manifest(folder) -> dict | None:
     if not isinstance(doc, dict) or doc.get("format") != _MANIFEST_FORMAT or not isinstance(doc.get("files"), list):
         raise OutputError(f"{path}: not a kneeopt manifest (format '{_MANIFEST_FORMAT}' with a 'files' list); "
                           f"remove it or use another folder")
-    files = {}
+    files: dict[str, Any] = {}
     for entry in doc["files"]:
         rel = _safe_relative(entry.get("path")) if isinstance(entry, dict) else None
         if rel is not None:
@@ -217,16 +225,17 @@ def _files_under(folder: Path) -> list[str]:
     return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() or p.is_symlink())
 
 
-def _file_entries(folder: Path, rels) -> list[dict]:
+def _file_entries(folder: Path, rels: Iterable[str]) -> list[dict[str, object]]:
     return [{"path": rel, "bytes": (folder / rel).stat().st_size, "sha256": _sha256(folder / rel)} for rel in rels]
 
 
-def _remove_listed(folder: Path, manifest: dict | None, keep=(), warn=None) -> None:
+def _remove_listed(folder: Path, manifest: Manifest | None, keep: Collection[str] = (),
+                   warn: Callable[[str], object] | None = None) -> None:
     """Remove the files ``manifest`` lists (except ``keep``) whose content is still what kneeopt wrote,
     then the folders this empties. A listed file changed since is kept (and named to ``warn``)."""
     if manifest is None:
         return
-    dirs = set()
+    dirs: set[Path] = set()
     for rel, entry in manifest["files_by_path"].items():
         if rel in keep:
             continue
@@ -281,8 +290,8 @@ class OutputFolder:
         How the folder was given, for messages.
     """
 
-    def __init__(self, path, command: str, *, overwrite: bool = False, flag: str = "--out", argv=None,
-                 warn=None):
+    def __init__(self, path: StrPath | None, command: str, *, overwrite: bool = False, flag: str = "--out",
+                 argv: Sequence[str] | None = None, warn: Callable[[str], object] | None = None):
         if path is None or str(path).strip() == "":
             raise OutputError(f"{flag} is empty; give a folder name (use '{flag} .' for the working folder)")
         self.path = Path(path)
@@ -348,7 +357,8 @@ class OutputFolder:
             return
         self._write_failure(reason)
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> Literal[False]:
         try:
             if exc_type is not None and not issubclass(exc_type, Exception):
                 return False  # KeyboardInterrupt, SystemExit: only the staging folder goes (finally)
@@ -383,7 +393,7 @@ class OutputFolder:
             return str(exc)
         return f"{type(exc).__name__}: {exc}"
 
-    def final(self, path) -> Path:
+    def final(self, path: StrPath) -> Path:
         """The path in the output folder of a path written into the staging folder (others unchanged)."""
         p = Path(path)
         if self.stage is not None:
@@ -395,6 +405,7 @@ class OutputFolder:
 
     def _commit(self) -> None:
         out, stage, prev = self.path, self.stage, self._previous
+        assert stage is not None, "commit outside the with block"  # __enter__ made the staging folder
         new = _files_under(stage)
         if MANIFEST in new or any(rel.split("/")[0] == FAILED for rel in new):
             raise OutputError(f"{self.flag} {out}: a run may not write {MANIFEST} or {FAILED}/")

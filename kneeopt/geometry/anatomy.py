@@ -23,27 +23,33 @@ numpy only; nothing of kneeopt is imported but the errors and the rest of :mod:`
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
 from .grood_suntay import grood_suntay_from_poses, matrix_from_grood_suntay
+from .rotations import FloatArray
 from .transforms import inverse_pose
 
 SIDES = ("right", "left")
 ROLES = ("anterior", "proximal", "lateral")
-_IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+#: a 3x3 matrix as a tuple of rows
+Rows = tuple[tuple[float, ...], ...]
+_IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 #: per-column factor of (alpha, beta, gamma, px, py, pz) that gives the anatomical meaning on each side
-SIDE_SIGNS = {"right": np.ones(6), "left": np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])}
+SIDE_SIGNS: dict[str, FloatArray] = {"right": np.ones(6), "left": np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])}
 _AXIS_NAMES = {"x": 0, "y": 1, "z": 2}
 
 
-def parse_axis(text: str) -> np.ndarray:
+def parse_axis(text: str) -> FloatArray:
     """A direction of a link frame: a signed axis name (``x``, ``-y``, ``+z``) or three numbers.
 
     Raises ``ValueError`` with a message saying what is valid.
     """
+    v: FloatArray | None
     s = str(text).strip().lower()
     m = re.fullmatch(r"([+-]?)([xyz])", s)
     if m:
@@ -63,7 +69,7 @@ def parse_axis(text: str) -> np.ndarray:
     return v
 
 
-def axis_text(v) -> str:
+def axis_text(v: npt.ArrayLike) -> str:
     """Inverse of :func:`parse_axis`: a signed axis name where exact, else three numbers."""
     v = np.asarray(v, dtype=float)
     k = int(np.argmax(np.abs(v)))
@@ -72,7 +78,8 @@ def axis_text(v) -> str:
     return " ".join(format(float(x), ".17g") for x in v)
 
 
-def bone_axes(anterior, proximal, lateral, side: str = "right") -> np.ndarray:
+def bone_axes(anterior: npt.ArrayLike, proximal: npt.ArrayLike, lateral: npt.ArrayLike,
+              side: str = "right") -> FloatArray:
     """``A_bone`` (3, 3) from the anterior, proximal and lateral directions in the link frame.
 
     Columns: the ISB axes x (anterior), y (proximal), z (subject's right: lateral on a right
@@ -119,11 +126,11 @@ class Anatomy:
     femur: str
     tibia: str
     side: str = "right"
-    femur_axes: tuple = _IDENTITY
-    tibia_axes: tuple = _IDENTITY
+    femur_axes: Rows = _IDENTITY
+    tibia_axes: Rows = _IDENTITY
     declared: bool = True
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.side not in SIDES:
             raise DataError(f"anatomy side '{self.side}' is not valid; valid: {', '.join(SIDES)}")
         if self.femur == self.tibia:
@@ -136,14 +143,16 @@ class Anatomy:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_directions(cls, femur: str, tibia: str, side: str = "right", femur_dirs=None, tibia_dirs=None,
+    def from_directions(cls, femur: str, tibia: str, side: str = "right",
+                        femur_dirs: Mapping[str, str | npt.ArrayLike] | None = None,
+                        tibia_dirs: Mapping[str, str | npt.ArrayLike] | None = None,
                         declared: bool = True) -> Anatomy:
         """From ``{'anterior': ..., 'proximal': ..., 'lateral': ...}`` per bone (axis names or vectors)."""
-        def axes(d):
+        def axes(d: Mapping[str, str | npt.ArrayLike] | None) -> Rows:
             if d is None:
                 return _IDENTITY
-            v = [parse_axis(d[r]) if isinstance(d[r], str) else np.asarray(d[r], dtype=float) for r in ROLES]
-            return bone_axes(*v, side=side)
+            v = [parse_axis(x) if isinstance(x, str) else np.asarray(x, dtype=float) for x in (d[r] for r in ROLES)]
+            return tuple(tuple(float(x) for x in row) for row in bone_axes(v[0], v[1], v[2], side=side))
 
         try:
             return cls(femur, tibia, side, axes(femur_dirs), axes(tibia_dirs), declared)
@@ -152,19 +161,19 @@ class Anatomy:
 
     # ------------------------------------------------------------------ views
     @property
-    def A_femur(self) -> np.ndarray:
+    def A_femur(self) -> FloatArray:
         """(3, 3) rotation from the femur's anatomical frame to its link frame."""
         return np.array(self.femur_axes)
 
     @property
-    def A_tibia(self) -> np.ndarray:
+    def A_tibia(self) -> FloatArray:
         """(3, 3) rotation from the tibia's anatomical frame to its link frame."""
         return np.array(self.tibia_axes)
 
     def is_identity(self, bone: str) -> bool:
-        return getattr(self, f"{bone}_axes") == _IDENTITY
+        return bool(getattr(self, f"{bone}_axes") == _IDENTITY)
 
-    def directions(self, bone: str) -> dict[str, np.ndarray]:
+    def directions(self, bone: str) -> dict[str, FloatArray]:
         """``{'anterior', 'proximal', 'lateral'}`` -> direction (3,) in the bone's link frame."""
         A = getattr(self, f"A_{bone}")
         lat = A[:, 2] if self.side == "right" else -A[:, 2]
@@ -176,7 +185,7 @@ class Anatomy:
 
     def describe(self) -> str:
         """One phrase for messages: the bones, the side and the frames."""
-        def frame(bone):
+        def frame(bone: str) -> str:
             d = self.directions(bone)
             return ", ".join(f"{k} {axis_text(v)}" for k, v in d.items())
 
@@ -193,12 +202,12 @@ class Anatomy:
         raise DataError(f"anatomy: poses of '{moving}' in '{fixed}' are not between the femur '{self.femur}' "
                         f"and the tibia '{self.tibia}'")
 
-    def tibia_femur(self, poses, fixed: str, moving: str) -> np.ndarray:
+    def tibia_femur(self, poses: npt.ArrayLike, fixed: str, moving: str) -> FloatArray:
         """``T_tibia_femur`` (n, 4, 4) in the link frames from poses ``T_fixed_moving``."""
         T = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
         return inverse_pose(T) if self.femur_is_fixed(fixed, moving) else T
 
-    def anatomical_poses(self, poses, fixed: str, moving: str) -> np.ndarray:
+    def anatomical_poses(self, poses: npt.ArrayLike, fixed: str, moving: str) -> FloatArray:
         """``A_tibia^-1 T_tibia_femur A_femur`` (n, 4, 4): the femur's anatomical frame in the tibia's."""
         T = self.tibia_femur(poses, fixed, moving)
         At, Af = self.A_tibia, self.A_femur
@@ -208,11 +217,12 @@ class Anatomy:
         out[:, 3, 3] = 1.0
         return out
 
-    def grood_suntay(self, poses, fixed: str, moving: str) -> np.ndarray:
+    def grood_suntay(self, poses: npt.ArrayLike, fixed: str, moving: str) -> FloatArray:
         """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] with their anatomical meaning on either side."""
-        return grood_suntay_from_poses(self.anatomical_poses(poses, fixed, moving)) * SIDE_SIGNS[self.side]
+        gs: FloatArray = grood_suntay_from_poses(self.anatomical_poses(poses, fixed, moving)) * SIDE_SIGNS[self.side]
+        return gs
 
-    def poses_from_grood_suntay(self, gs, fixed: str, moving: str) -> np.ndarray:
+    def poses_from_grood_suntay(self, gs: npt.ArrayLike, fixed: str, moving: str) -> FloatArray:
         """Inverse of :meth:`grood_suntay`: poses ``T_fixed_moving`` (n, 4, 4) from (n, 6) values [rad, m]."""
         femur_fixed = self.femur_is_fixed(fixed, moving)
         g = np.atleast_2d(np.asarray(gs, dtype=float)) * SIDE_SIGNS[self.side]
@@ -223,13 +233,15 @@ class Anatomy:
         T[:, :3, 3] = g[:, 3:] @ At.T
         return inverse_pose(T) if femur_fixed else T
 
-    def pose_translations(self, p_anat, rotations, fixed: str, moving: str) -> np.ndarray:
+    def pose_translations(self, p_anat: npt.ArrayLike, rotations: npt.ArrayLike, fixed: str,
+                          moving: str) -> FloatArray:
         """Translations (n, 3) [m] of poses ``T_fixed_moving`` whose rotations (n, 3, 3) are given and
         whose anatomical px, py, pz (n, 3) [m] are ``p_anat``."""
         p = np.atleast_2d(np.asarray(p_anat, dtype=float)) * SIDE_SIGNS[self.side][3:]
-        p_tf = p @ self.A_tibia.T  # the femur origin in the tibia link frame
+        p_tf: FloatArray = p @ self.A_tibia.T  # the femur origin in the tibia link frame
         if self.femur_is_fixed(fixed, moving):
-            return -np.einsum("nij,nj->ni", np.asarray(rotations, dtype=float), p_tf)
+            p_ft: FloatArray = -np.einsum("nij,nj->ni", np.asarray(rotations, dtype=float), p_tf)
+            return p_ft
         return p_tf
 
     # ------------------------------------------------------------------ text (motion CSV comments)
@@ -243,7 +255,7 @@ class Anatomy:
         return items
 
     @classmethod
-    def from_comment_items(cls, meta: dict, source: str = "") -> Anatomy | None:
+    def from_comment_items(cls, meta: Mapping[str, str], source: str = "") -> Anatomy | None:
         """The anatomy of a motion CSV's comment lines, or None when they name no bones."""
         where = f"{source}: " if source else ""
         if "femur" not in meta and "tibia" not in meta:

@@ -10,6 +10,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
+
+from .rotations import FloatArray
 
 
 class GroodSuntay(NamedTuple):
@@ -23,10 +26,10 @@ class GroodSuntay(NamedTuple):
     alpha: float
     beta: float
     gamma: float
-    p: np.ndarray
+    p: FloatArray
 
 
-def matrix_from_grood_suntay(alpha: float, beta: float, gamma: float) -> np.ndarray:
+def matrix_from_grood_suntay(alpha: float, beta: float, gamma: float) -> FloatArray:
     """Rotation matrix of seed 000 Eq. 2.16."""
     ca, sa = np.cos(alpha), np.sin(alpha)
     cb, sb = np.cos(beta), np.sin(beta)
@@ -40,7 +43,7 @@ def matrix_from_grood_suntay(alpha: float, beta: float, gamma: float) -> np.ndar
     )
 
 
-def grood_suntay_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
+def grood_suntay_from_matrix(R: npt.ArrayLike) -> tuple[float, float, float]:
     """Angles (alpha, beta, gamma) [rad] of a rotation matrix, Eq. 2.17-2.19 (cos beta > 0 branch)."""
     R = np.asarray(R, dtype=float)
     r23 = float(np.clip(R[1, 2], -1.0, 1.0))
@@ -51,13 +54,13 @@ def grood_suntay_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
     return float(alpha), float(beta), float(gamma)
 
 
-def grood_suntay_from_pose(T: np.ndarray) -> GroodSuntay:
+def grood_suntay_from_pose(T: FloatArray) -> GroodSuntay:
     """Grood-Suntay decomposition of a pose ``T_fixed_moving`` (4, 4)."""
     a, b, g = grood_suntay_from_matrix(T[:3, :3])
     return GroodSuntay(a, b, g, np.array(T[:3, 3], dtype=float))
 
 
-def grood_suntay_from_poses(T: np.ndarray) -> np.ndarray:
+def grood_suntay_from_poses(T: npt.ArrayLike) -> FloatArray:
     """Vectorised decomposition of poses (n, 4, 4) into (n, 6): alpha, beta, gamma [rad], px, py, pz [m]."""
     T = np.asarray(T, dtype=float)
     r23 = np.clip(T[:, 1, 2], -1.0, 1.0)

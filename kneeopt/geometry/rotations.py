@@ -7,16 +7,22 @@ Angles are in radians.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
+import numpy.typing as npt
+
+#: a float array
+FloatArray = npt.NDArray[np.float64]
 
 
-def skew(w) -> np.ndarray:
+def skew(w: npt.ArrayLike) -> FloatArray:
     """Cross-product matrix of a 3-vector."""
     w = np.asarray(w, dtype=float)
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def matrix_from_rpy(rpy) -> np.ndarray:
+def matrix_from_rpy(rpy: Iterable[float]) -> FloatArray:
     """URDF fixed-axis roll-pitch-yaw: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     r, p, y = (float(v) for v in rpy)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -29,7 +35,7 @@ def matrix_from_rpy(rpy) -> np.ndarray:
     )
 
 
-def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
+def rpy_from_matrix(R: npt.ArrayLike) -> FloatArray:
     """Inverse of :func:`matrix_from_rpy` (pitch in [-pi/2, pi/2])."""
     R = np.asarray(R, dtype=float)
     pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
@@ -38,7 +44,7 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
     return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
 
 
-def rotation_angle(R: np.ndarray):
+def rotation_angle(R: npt.ArrayLike) -> float | FloatArray:
     """Angle [rad] in [0, pi] of a rotation matrix (3, 3), or of a stack (..., 3, 3).
 
     atan2 of the axial part and the trace: exact near zero, where arccos of the trace is not.
@@ -50,22 +56,23 @@ def rotation_angle(R: np.ndarray):
     return float(angle) if angle.ndim == 0 else angle
 
 
-def matrix_from_axis_angle(axis, angle: float) -> np.ndarray:
+def matrix_from_axis_angle(axis: npt.ArrayLike, angle: float) -> FloatArray:
     """Rodrigues' formula for a unit ``axis`` (3,) and ``angle`` [rad]."""
     a = np.asarray(axis, dtype=float)
     a = a / np.linalg.norm(a)
     K = skew(a)
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+    R: FloatArray = np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+    return R
 
 
-def axis_angle_from_matrix(R: np.ndarray) -> tuple[np.ndarray, float]:
+def axis_angle_from_matrix(R: npt.ArrayLike) -> tuple[FloatArray, float]:
     """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix (seed 001 Eq. 3.46-3.49); inverse of
     :func:`matrix_from_axis_angle`.
 
     Near pi, where Eq. 3.46 loses precision, the axis comes from the symmetric part.
     """
     R = np.asarray(R, float)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    w: FloatArray = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     s = 0.5 * np.linalg.norm(w)
     c = 0.5 * (np.trace(R) - 1.0)
     angle = float(np.arctan2(s, c))
@@ -81,7 +88,7 @@ def axis_angle_from_matrix(R: np.ndarray) -> tuple[np.ndarray, float]:
     return axis / np.linalg.norm(axis), angle
 
 
-def matrix_from_quaternion(q) -> np.ndarray:
+def matrix_from_quaternion(q: Iterable[float]) -> FloatArray:
     """Rotation matrix of a unit quaternion ``q = (q0, qx, qy, qz)`` (scalar first), seed 000 Eq. 2.14.
 
     Pinocchio's configurations order quaternions (x, y, z, w): see

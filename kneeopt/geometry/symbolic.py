@@ -10,16 +10,22 @@ angles in radians.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, TypeAlias
 
 import casadi as ca
 
-from .anatomy import SIDE_SIGNS
+from .anatomy import SIDE_SIGNS, Anatomy
+
+#: a CasADi expression: ``ca.SX``, ``ca.MX`` or ``ca.DM`` (casadi ships no type information, so this is ``Any``
+#: to the type checker)
+Expression: TypeAlias = Any
 
 # --------------------------------------------------------------------------- SO(3)
 
 
-def matrix_from_rpy(r, p, y):
+def matrix_from_rpy(r: Expression, p: Expression, y: Expression) -> Expression:
     """URDF roll-pitch-yaw ``Rz(y) Ry(p) Rx(r)`` as a 3x3 CasADi expression."""
     cr, sr, cp, sp, cy, sy = ca.cos(r), ca.sin(r), ca.cos(p), ca.sin(p), ca.cos(y), ca.sin(y)
     return ca.vertcat(
@@ -29,7 +35,7 @@ def matrix_from_rpy(r, p, y):
     )
 
 
-def matrix_from_quaternion_xyzw(q):
+def matrix_from_quaternion_xyzw(q: Expression) -> Expression:
     """Rotation of a unit quaternion ``q`` = (x, y, z, w), Pinocchio's order."""
     x, y, z, w = q[0], q[1], q[2], q[3]
     return ca.vertcat(
@@ -39,7 +45,7 @@ def matrix_from_quaternion_xyzw(q):
     )
 
 
-def quaternion_multiply_xyzw(a, b):
+def quaternion_multiply_xyzw(a: Expression, b: Expression) -> Expression:
     """Hamilton product of quaternions (x, y, z, w)."""
     ax, ay, az, aw = a[0], a[1], a[2], a[3]
     bx, by, bz, bw = b[0], b[1], b[2], b[3]
@@ -51,7 +57,7 @@ def quaternion_multiply_xyzw(a, b):
     )
 
 
-def quaternion_xyzw_from_cayley(w):
+def quaternion_xyzw_from_cayley(w: Expression) -> Expression:
     """Unit quaternion (x, y, z, w) of the Cayley map of a rotation vector ``w`` (3,).
 
     ``(w/2, 1) / |(w/2, 1)|``: rotation angle ``2 atan(|w|/2)``, equal to ``exp(w)`` to first order.
@@ -61,13 +67,13 @@ def quaternion_xyzw_from_cayley(w):
     return ca.vertcat(h, 1) / n
 
 
-def matrix_from_axis_angle(axis, angle):
+def matrix_from_axis_angle(axis: Sequence[float], angle: Expression) -> Expression:
     """Rotation by ``angle`` about a fixed unit ``axis`` (3 floats), as an expression."""
     K = ca.DM([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
 
 
-def vee(S):
+def vee(S: Expression) -> Expression:
     """(3,) vector of the skew-symmetric part of a 3x3 expression: ``vee((S - S^T) / 2)``."""
     return ca.vertcat(S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]) / 2
 
@@ -79,20 +85,20 @@ def vee(S):
 class Placement:
     """A symbolic rigid transform: ``x_parent = R @ x_child + p``; ``R`` 3x3, ``p`` 3x1 expressions [m]."""
 
-    R: object
-    p: object
+    R: Expression
+    p: Expression
 
     def __mul__(self, other: Placement) -> Placement:
         return Placement(self.R @ other.R, self.R @ other.p + self.p)
 
-    def act(self, x):
+    def act(self, x: Expression) -> Expression:
         return self.R @ x + self.p
 
     def inverse(self) -> Placement:
         return Placement(self.R.T, -(self.R.T @ self.p))
 
     @staticmethod
-    def identity(kind=ca.SX) -> Placement:
+    def identity(kind: Any = ca.SX) -> Placement:
         return Placement(kind.eye(3), kind.zeros(3, 1))
 
 
@@ -104,7 +110,7 @@ def relative_pose(frames: dict[str, Placement], fixed: str, moving: str) -> Plac
 # --------------------------------------------------------------------------- Grood-Suntay and anatomy
 
 
-def anatomical_pose(frames: dict[str, Placement], anatomy) -> Placement:
+def anatomical_pose(frames: dict[str, Placement], anatomy: Anatomy) -> Placement:
     """``A_tibia^-1 T_tibia_femur A_femur``: the femur's anatomical frame in the tibia's
     (:mod:`kneeopt.geometry.anatomy`), from world placements, whichever bone is fixed."""
     T = relative_pose(frames, anatomy.tibia, anatomy.femur)
@@ -112,7 +118,7 @@ def anatomical_pose(frames: dict[str, Placement], anatomy) -> Placement:
     return Placement(At.T @ T.R @ Af, At.T @ T.p)
 
 
-def grood_suntay_from_pose(T: Placement, side: str = "right") -> dict[str, object]:
+def grood_suntay_from_pose(T: Placement, side: str = "right") -> dict[str, Expression]:
     """alpha, beta, gamma [rad] (seed 000 Eq. 2.17-2.19, cos beta > 0) and px, py, pz [m] of a pose.
 
     ``beta = atan2(r23, sqrt(r21^2 + r22^2))`` (equal to Eq. 2.17 for a rotation matrix, and
@@ -131,11 +137,11 @@ def grood_suntay_from_pose(T: Placement, side: str = "right") -> dict[str, objec
     }
 
 
-def anatomical_grood_suntay(frames: dict[str, Placement], anatomy) -> dict[str, object]:
+def anatomical_grood_suntay(frames: dict[str, Placement], anatomy: Anatomy) -> dict[str, Expression]:
     """The anatomical Grood-Suntay values of a mechanism's bones (as :meth:`kneeopt.Motion.grood_suntay`)."""
     return grood_suntay_from_pose(anatomical_pose(frames, anatomy), anatomy.side)
 
 
-__all__ = ["Placement", "anatomical_grood_suntay", "anatomical_pose", "grood_suntay_from_pose",
+__all__ = ["Expression", "Placement", "anatomical_grood_suntay", "anatomical_pose", "grood_suntay_from_pose",
            "matrix_from_axis_angle", "matrix_from_quaternion_xyzw", "matrix_from_rpy", "quaternion_multiply_xyzw",
            "quaternion_xyzw_from_cayley", "relative_pose", "vee"]

@@ -10,13 +10,14 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
-from .rotations import matrix_from_quaternion
+from .rotations import FloatArray, matrix_from_quaternion
 
 # --------------------------------------------------------------------------- SE(3)
 
 
-def pose_from(R=None, p=None) -> np.ndarray:
+def pose_from(R: npt.ArrayLike | None = None, p: npt.ArrayLike | None = None) -> FloatArray:
     """Homogeneous 4x4 matrix from a rotation ``R`` (3, 3) and a translation ``p`` (3,) [m]."""
     T = np.eye(4)
     if R is not None:
@@ -26,7 +27,7 @@ def pose_from(R=None, p=None) -> np.ndarray:
     return T
 
 
-def inverse_pose(T: np.ndarray) -> np.ndarray:
+def inverse_pose(T: npt.ArrayLike) -> FloatArray:
     """Inverse of a homogeneous transform (or a stack of them, shape (..., 4, 4))."""
     T = np.asarray(T, dtype=float)
     R = T[..., :3, :3]
@@ -51,20 +52,20 @@ class AbsoluteOrientation(NamedTuple):
     distance [m] between the mapped and given points.
     """
 
-    R: np.ndarray
-    p: np.ndarray
-    q: np.ndarray
-    N: np.ndarray
-    centroid_a: np.ndarray
-    centroid_b: np.ndarray
+    R: FloatArray
+    p: FloatArray
+    q: FloatArray
+    N: FloatArray
+    centroid_a: FloatArray
+    centroid_b: FloatArray
     rms: float
 
     @property
-    def T(self) -> np.ndarray:
+    def T(self) -> FloatArray:
         return pose_from(self.R, self.p)
 
 
-def horn_absolute_orientation(points_a, points_b) -> AbsoluteOrientation:
+def horn_absolute_orientation(points_a: npt.ArrayLike, points_b: npt.ArrayLike) -> AbsoluteOrientation:
     """Closed-form absolute orientation with unit quaternions (Horn 1987; seed 000 Eq. 2.10-2.15).
 
     Parameters
@@ -112,7 +113,7 @@ def horn_absolute_orientation(points_a, points_b) -> AbsoluteOrientation:
 # --------------------------------------------------------------------------- pose comparison
 
 
-def axis_angles_and_distances(poses_a, poses_b) -> tuple[np.ndarray, np.ndarray]:
+def axis_angles_and_distances(poses_a: npt.ArrayLike, poses_b: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Per-pose comparison of two pose sets (n, 4, 4).
 
     Returns
