@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 from kneeopt.errors import DataError
-from kneeopt.geometry import matrix_from_axis_angle, pose_from
+from kneeopt.geometry import axis_angle_from_matrix, matrix_from_axis_angle, pose_from
 from kneeopt.kinematics.screw import (
     closest_point_to_lines,
     displacement,
-    rotation_axis_angle,
     screw_axis,
     successive_screw_axes,
 )
@@ -56,7 +55,7 @@ def test_pure_translation_is_undefined():
 
 def test_rotation_axis_angle_near_pi():
     s = np.array([1.0, 2.0, -2.0]) / 3.0
-    axis, angle = rotation_axis_angle(matrix_from_axis_angle(s, np.pi))
+    axis, angle = axis_angle_from_matrix(matrix_from_axis_angle(s, np.pi))
     assert angle == pytest.approx(np.pi) and abs(abs(axis @ s) - 1) < 1e-12
 
 
