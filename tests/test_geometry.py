@@ -1,4 +1,4 @@
-"""Spatial tools: Horn's absolute orientation, Grood-Suntay angles, SE(3) helpers."""
+"""Geometry: Horn's absolute orientation, Grood-Suntay angles, rotations and SE(3) helpers."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -91,7 +91,7 @@ def test_grood_suntay_matrix_is_the_seed_equation():
     assert np.isclose(np.linalg.det(R), 1.0)
 
 
-def test_grood_suntay_array_matches_scalar(rng):
+def test_grood_suntay_from_poses_matches_scalar(rng):
     T = np.array([pose_from(matrix_from_grood_suntay(*rng.uniform(-1, 1, 3)), rng.normal(size=3)) for _ in range(10)])
     arr = grood_suntay_from_poses(T)
     for k in range(10):

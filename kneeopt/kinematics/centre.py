@@ -9,11 +9,14 @@ frames, with ``g`` of Eq. 2.20.
 from __future__ import annotations
 
 import time
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .screw import LinesPoint, ScrewAxes, closest_point_to_lines, successive_screw_axes
+
+if TYPE_CHECKING:
+    from ..motion import Motion
 
 
 class CentreResult(NamedTuple):
@@ -43,7 +46,7 @@ class CentreResult(NamedTuple):
     moving_frame: str
 
 
-def joint_centre(motion) -> CentreResult:
+def joint_centre(motion: Motion) -> CentreResult:
     """Closed-form joint centre of a motion (poses ``T_fixed_moving``) in both frames."""
     t0 = time.perf_counter()
     af = successive_screw_axes(motion, frame="fixed")

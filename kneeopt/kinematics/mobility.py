@@ -10,12 +10,15 @@ seed 001 Eq. 6.5: F = 4 + 4).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .solver import ClosedLoopSolver
 from .state import Kinematics
+
+if TYPE_CHECKING:
+    from ..model.mechanism import Mechanism
 
 
 class Mobility(NamedTuple):
@@ -43,7 +46,7 @@ class Mobility(NamedTuple):
     passive: int
 
 
-def mobility(mech, q: np.ndarray, rtol: float = 1e-9) -> Mobility:
+def mobility(mech: Mechanism, q: np.ndarray, rtol: float = 1e-9) -> Mobility:
     """Mobility of ``mech`` at an assembled configuration ``q`` (nq,).
 
     Ranks use singular values above ``rtol`` times the largest.
@@ -53,7 +56,7 @@ def mobility(mech, q: np.ndarray, rtol: float = 1e-9) -> Mobility:
     Jc = J[0, : solver.m]
     nv = Jc.shape[1]
 
-    def rank(M):
+    def rank(M: np.ndarray) -> int:
         if M.size == 0:
             return 0
         s = np.linalg.svd(M, compute_uv=False)

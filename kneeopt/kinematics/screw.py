@@ -13,12 +13,16 @@ the moving body's frame at pose i it is ``inv(T[i]) @ T[j]``.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
 from ..geometry import axis_angle_from_matrix, inverse_pose
+
+if TYPE_CHECKING:
+    from ..motion import Motion
 
 #: below this rotation [rad] a displacement is treated as a pure translation (axis undefined)
 MIN_ANGLE = 1e-9
@@ -43,12 +47,14 @@ class ScrewAxis(NamedTuple):
     @property
     def moment(self) -> np.ndarray:
         """(3,) Pluecker moment ``point x direction`` [m] (Eq. 3.51)."""
-        return np.cross(self.point, self.direction)
+        m: np.ndarray = np.cross(self.point, self.direction)
+        return m
 
     @property
     def rodrigues(self) -> np.ndarray:
         """(3,) Rodrigues vector ``tan(angle / 2) * direction``."""
-        return np.tan(self.angle / 2.0) * self.direction
+        b: np.ndarray = np.tan(self.angle / 2.0) * self.direction
+        return b
 
     @property
     def pitch(self) -> float:
@@ -89,10 +95,13 @@ def displacement(T_i: np.ndarray, T_j: np.ndarray, frame: str = "fixed") -> np.n
     ``frame='fixed'``: ``T_j @ inv(T_i)`` (points in fixed coordinates); ``'moving'``:
     ``inv(T_i) @ T_j`` (in the moving frame at pose i).
     """
+    D: np.ndarray
     if frame == "fixed":
-        return T_j @ inverse_pose(T_i)
+        D = T_j @ inverse_pose(T_i)
+        return D
     if frame == "moving":
-        return inverse_pose(T_i) @ T_j
+        D = inverse_pose(T_i) @ T_j
+        return D
     raise DataError(f"unknown frame '{frame}'; valid: fixed, moving")
 
 
@@ -115,7 +124,7 @@ class ScrewAxes(NamedTuple):
         return np.cross(self.points, self.directions)
 
 
-def successive_screw_axes(motion, step: int = 1, frame: str = "fixed", min_angle: float = MIN_ANGLE) -> ScrewAxes:
+def successive_screw_axes(motion: Motion | npt.ArrayLike, step: int = 1, frame: str = "fixed", min_angle: float = MIN_ANGLE) -> ScrewAxes:
     """Screw axes of the displacements from pose i to pose i + step of a :class:`~kneeopt.motion.Motion`
     (or an (n, 4, 4) array of poses), in the fixed frame (default) or the moving frame."""
     poses = np.asarray(getattr(motion, "poses", motion), float)
@@ -153,7 +162,8 @@ class LinesPoint(NamedTuple):
     ill_conditioned: bool
 
 
-def closest_point_to_lines(points, directions, weights=None) -> LinesPoint:
+def closest_point_to_lines(points: npt.ArrayLike, directions: npt.ArrayLike,
+                           weights: npt.ArrayLike | None = None) -> LinesPoint:
     """Least-squares point closest to lines ``points[j] + lambda * directions[j]`` in closed form.
 
     Minimises ``sum_j w_j |(I - s_j s_j^T)(x - p_j)|^2`` by solving the 3x3 normal equations.
