@@ -15,7 +15,7 @@ not have are left out of its runs. Each mutant runs its module's tests with ``py
 and a timeout (``--timeout``, 60 s); a mutant that makes them hang counts as a timeout,
 which the score does not count as killed. Set ``KNEEOPT_SHARED_DATA`` as for the suite.
 
-Scope (``CORE`` below): closures, drivers, the geometry of ``kinematics/spatial.py``, the
+Scope (``CORE`` below): closures, drivers, the geometry (``kneeopt/geometry``: rotations, transforms, Grood-Suntay), the
 NLP terms and expressions, the solver's guards (Newton's jump and divergence tests, the
 continuation's step limit, the zig-zag test), the multi-start's choice and the loader's
 refusals. Only *plausible* operators are used (``PLAUSIBLE``: + - * / swapped, comparisons
@@ -54,8 +54,12 @@ CORE = {
                  ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
     "drivers": ("kneeopt/kinematics/drivers.py", None,
                 ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
-    "spatial": ("kneeopt/kinematics/spatial.py", None,
-                ["tests/test_spatial.py", "tests/test_geometry_values.py"]),
+    "rotations": ("kneeopt/geometry/rotations.py", None,
+                  ["tests/test_geometry.py", "tests/test_geometry_values.py"]),
+    "transforms": ("kneeopt/geometry/transforms.py", None,
+                   ["tests/test_geometry.py", "tests/test_geometry_values.py"]),
+    "grood_suntay": ("kneeopt/geometry/grood_suntay.py", None,
+                     ["tests/test_geometry.py", "tests/test_geometry_values.py", "tests/test_anatomy.py"]),
     "terms": ("kneeopt/nlp/terms.py", None,
               ["tests/test_nlp_terms.py", "tests/test_nlp_values.py"]),
     "expressions": ("kneeopt/nlp/expressions.py", None,
@@ -108,10 +112,10 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
     ("kneeopt/model/urdf.py", "unreachable = set(link_names) - {roots[0]} - {j.child for j in ordered}",
      "unreachable = set(link_names) - {roots[ -1]} - {j.child for j in ordered}"):
         "exactly one root is left at this point (checked just above), so roots[-1] is roots[0]",
-    ("kneeopt/kinematics/spatial.py", "A = np.asarray(poses_a, dtype=float).reshape(-1, 4, 4)",
+    ("kneeopt/geometry/transforms.py", "A = np.asarray(poses_a, dtype=float).reshape(-1, 4, 4)",
      "A = np.asarray(poses_a, dtype=float).reshape(- 2, 4, 4)"):
         "numpy takes any negative size as the unknown dimension, as -1",
-    ("kneeopt/kinematics/spatial.py", "B = np.asarray(poses_b, dtype=float).reshape(-1, 4, 4)",
+    ("kneeopt/geometry/transforms.py", "B = np.asarray(poses_b, dtype=float).reshape(-1, 4, 4)",
      "B = np.asarray(poses_b, dtype=float).reshape(- 2, 4, 4)"):
         "numpy takes any negative size as the unknown dimension, as -1",
     ("kneeopt/nlp/terms.py", "if not np.isfinite(z) or z <= 1e-12:", "if not np.isfinite(z) or z < 1e-12:"):
@@ -127,7 +131,7 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
         "grow rises by one per iteration and a pose leaves the iteration when it reaches 4, so it never exceeds 4",
     ("kneeopt/kinematics/solver.py", "return Q[0], total, r[0]", "return Q[ -1], total, r[0]"):
         "Newton ran on one pose, so row -1 is row 0",
-    ("kneeopt/kinematics/spatial.py", "return float(angle) if angle.ndim == 0 else angle",
+    ("kneeopt/geometry/rotations.py", "return float(angle) if angle.ndim == 0 else angle",
      "return float(angle) if angle.ndim <= 0 else angle"): "ndim is never negative",
     ("kneeopt/model/urdf.py", "kel = kn[0] if kn else None", "kel = kn[ -1] if kn else None"):
         "more than one <kneeopt> element is refused just above, so kn[-1] is kn[0]",

@@ -187,10 +187,10 @@ def test_driver_kind_contract(kind, rng):
 
 def test_flexion_is_one_formula_everywhere(rng):
     """The flexion driver (numpy, CasADi), the Grood-Suntay alpha of the NLP terms and that of
-    motions (:meth:`kneeopt.anatomy.Anatomy.grood_suntay`) agree, with non-identity bone axes."""
+    motions (:meth:`kneeopt.geometry.Anatomy.grood_suntay`) agree, with non-identity bone axes."""
+    from kneeopt.geometry.symbolic import anatomical_grood_suntay
     from kneeopt.kinematics.drivers import FlexionDriver
     from kneeopt.kinematics.state import Kinematics
-    from kneeopt.nlp.expressions import anatomical_grood_suntay
 
     text, name = FlexionDriver.example
     mech = _randomised(parse_mechanism(text, "flexion example"), rng)

@@ -12,8 +12,9 @@ import pytest
 from helpers import SPHERICAL_URDF, random_configuration
 from test_closures import MIXED
 
+from kneeopt import geometry as sp
 from kneeopt.errors import DriverRangeError, UnknownNameError
-from kneeopt.kinematics import spatial as sp
+from kneeopt.geometry.symbolic import grood_suntay_from_pose as grood_suntay_expressions
 from kneeopt.kinematics.closures import CoincidenceTerm, DistanceTerm, SpherePlaneTerm, closure_terms
 from kneeopt.kinematics.drivers import (
     FlexionDriver,
@@ -24,7 +25,7 @@ from kneeopt.kinematics.drivers import (
 )
 from kneeopt.kinematics.state import BatchKinematics, Kinematics
 from kneeopt.model import load_mechanism, parse_mechanism
-from kneeopt.nlp.expressions import closure_expression, driver_expression, grood_suntay_expressions, probe_length
+from kneeopt.nlp.expressions import closure_expression, driver_expression, probe_length
 from kneeopt.nlp.twin import CasadiTwin, Placement
 
 
@@ -142,8 +143,8 @@ def test_grood_suntay_expressions_equal_numpy(rng):
                             rng.normal(scale=0.05, size=3)])
         out = np.array([float(o) for o in f(v)])
         np.testing.assert_allclose(out, v, atol=1e-12)
-        P = sp.grood_suntay_pose(*v[:3], v[3:])
-        np.testing.assert_allclose(sp.grood_suntay_array(P[None])[0], v, atol=1e-12)
+        P = sp.pose_from(sp.matrix_from_grood_suntay(*v[:3]), v[3:])
+        np.testing.assert_allclose(sp.grood_suntay_from_poses(P[None])[0], v, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- drivers
@@ -174,7 +175,7 @@ def test_flexion_driver_is_grood_suntay_alpha(rng):
         q = random_configuration(mech.model, rng, 1.0)
         T = kin.update(q, jacobians=False).relative_pose()
         bk = BatchKinematics(mech, (), d.oriented).update(q[None, :], jacobians=False)
-        assert d.value(bk)[0] == pytest.approx(sp.grood_suntay(T).alpha, abs=1e-12)
+        assert d.value(bk)[0] == pytest.approx(sp.grood_suntay_from_pose(T).alpha, abs=1e-12)
 
 
 LIMITS = """<robot name="lim">

@@ -11,8 +11,8 @@ import pinocchio as pin
 import pytest
 from helpers import SPHERICAL_URDF
 
+from kneeopt import geometry as sp
 from kneeopt.errors import KneeoptError, UnknownNameError
-from kneeopt.kinematics import spatial as sp
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.state import Kinematics
 from kneeopt.model import parse_mechanism
@@ -57,9 +57,9 @@ def _built(knee, term, free=()):
 
 def _perturbed_reference(poses, rng):
     """The model's poses with Grood-Suntay angles and translations moved by a few deg and mm."""
-    gs = sp.grood_suntay_array(poses)
+    gs = sp.grood_suntay_from_poses(poses)
     gs2 = gs + np.column_stack([rng.normal(scale=2 * DEG, size=(len(gs), 3)), rng.normal(scale=1.5 * MM, size=(len(gs), 3))])
-    return gs, gs2, np.array([sp.grood_suntay_pose(*g[:3], g[3:]) for g in gs2])
+    return gs, gs2, np.array([sp.pose_from(sp.matrix_from_grood_suntay(*g[:3]), g[3:]) for g in gs2])
 
 
 def test_grood_suntay_objective_by_hand(knee, rng):

@@ -1,7 +1,7 @@
 """Output files and figures checked for what they hold, not only that they exist.
 
 Each column and each plotted curve is compared with the same quantity computed another
-way: Grood-Suntay angles pose by pose with :func:`kneeopt.kinematics.spatial.grood_suntay`,
+way: Grood-Suntay angles pose by pose with :func:`kneeopt.geometry.grood_suntay_from_pose`,
 points and lengths with Pinocchio's kinematics at the solved configurations.
 """
 
@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from helpers import SPHERICAL_URDF
 
+from kneeopt.geometry import grood_suntay_from_pose as grood_suntay
+from kneeopt.geometry import inverse_pose
 from kneeopt.io.sweep import write_sweep
-from kneeopt.kinematics.spatial import grood_suntay, inverse_pose
 from kneeopt.kinematics.state import Kinematics
 from kneeopt.kinematics.sweep import sweep
 from kneeopt.model import parse_mechanism

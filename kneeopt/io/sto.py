@@ -113,7 +113,7 @@ def read_sto(path) -> StoTable:
     StoHeaderWarning
         When ``nRows`` or ``nColumns`` in the header disagree with the table; the table wins.
     """
-    from .tables import read_text
+    from ..files import read_text
 
     path = Path(path)
     lines = read_text(path, ".sto file", kind="an OpenSim .sto file").splitlines()

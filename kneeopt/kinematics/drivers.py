@@ -2,7 +2,7 @@
 
 Three kinds: a joint coordinate (a 1-DoF joint's ``q``), the anatomical Grood-Suntay
 flexion angle alpha of the femur relative to the tibia (seed 000 Eq. 2.18, in the bones'
-anatomical frames whichever is fixed: :mod:`kneeopt.anatomy`), and the angle at a
+anatomical frames whichever is fixed: :mod:`kneeopt.geometry.anatomy`), and the angle at a
 named point between two named points (seed 000 Eq. 2.3: delta, at A1 between
 A1->A2 and A1->B1). Each kind is one class that knows its value (N,) [rad or m] and
 Jacobian (N, nv) over a batch (Pinocchio frames, for the solver), the same value as a
@@ -18,6 +18,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ..errors import DriverRangeError, UnknownNameError
+from ..geometry import flexion_from_matrix
 from ..model.mechanism import Mechanism
 from ..units import display_unit, to_display
 from .state import BatchKinematics
@@ -38,13 +39,13 @@ def register_driver(cls):
 
 def flexion_alpha(R):
     """Grood-Suntay flexion ``alpha = atan2(r21, r22)`` (seed 000 Eq. 2.18) of anatomical rotations
-    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`): numpy (..., 3, 3) or a CasADi 3x3.
-    The one place alpha is computed, for the driver in both forms and the Grood-Suntay expressions."""
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.geometry.anatomy`): numpy (..., 3, 3) or a CasADi
+    3x3, by the geometry layer's one formula in each form."""
     if isinstance(R, np.ndarray):
-        return np.arctan2(R[..., 1, 0], R[..., 1, 1])
-    import casadi as ca
+        return flexion_from_matrix(R)
+    from ..geometry.symbolic import flexion_from_matrix as symbolic_flexion
 
-    return ca.atan2(R[1, 0], R[1, 1])
+    return symbolic_flexion(R)
 
 
 class Driver(ABC):
@@ -200,7 +201,7 @@ class JointDriver(Driver):
 @register_driver
 class FlexionDriver(Driver):
     """Anatomical Grood-Suntay flexion alpha = atan2(r21, r22) (seed 000 Eq. 2.18) of
-    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.anatomy`), whichever bone is fixed;
+    ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.geometry.anatomy`), whichever bone is fixed;
     the same on both sides."""
 
     kind = "flexion"

@@ -13,12 +13,16 @@ the moving body's frame at pose i it is ``inv(T[i]) @ T[j]``.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
-from .spatial import inverse_pose
+from ..geometry import axis_angle_from_matrix, inverse_pose
+
+if TYPE_CHECKING:
+    from ..motion import Motion
 
 #: below this rotation [rad] a displacement is treated as a pure translation (axis undefined)
 MIN_ANGLE = 1e-9
@@ -43,39 +47,19 @@ class ScrewAxis(NamedTuple):
     @property
     def moment(self) -> np.ndarray:
         """(3,) Pluecker moment ``point x direction`` [m] (Eq. 3.51)."""
-        return np.cross(self.point, self.direction)
+        m: np.ndarray = np.cross(self.point, self.direction)
+        return m
 
     @property
     def rodrigues(self) -> np.ndarray:
         """(3,) Rodrigues vector ``tan(angle / 2) * direction``."""
-        return np.tan(self.angle / 2.0) * self.direction
+        b: np.ndarray = np.tan(self.angle / 2.0) * self.direction
+        return b
 
     @property
     def pitch(self) -> float:
         """Translation per radian [m/rad] (inf for a pure translation)."""
         return self.translation / self.angle if self.angle > 0 else np.inf
-
-
-def rotation_axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
-    """Unit axis (3,) and angle [rad] in [0, pi] of a rotation matrix (Eq. 3.46-3.49).
-
-    Near pi, where Eq. 3.46 loses precision, the axis comes from the symmetric part.
-    """
-    R = np.asarray(R, float)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = 0.5 * np.linalg.norm(w)
-    c = 0.5 * (np.trace(R) - 1.0)
-    angle = float(np.arctan2(s, c))
-    if s > 1e-6:
-        return w / (2.0 * s), angle
-    if c > 0:  # no rotation: any axis
-        return np.array([0.0, 0.0, 1.0]), angle
-    B = 0.5 * (R + np.eye(3))  # = s s^T at angle pi
-    k = int(np.argmax(np.diag(B)))
-    axis = B[:, k] / np.sqrt(B[k, k])
-    if w @ axis < 0:
-        axis = -axis
-    return axis / np.linalg.norm(axis), angle
 
 
 def screw_axis(D: np.ndarray, min_angle: float = MIN_ANGLE) -> ScrewAxis:
@@ -89,7 +73,7 @@ def screw_axis(D: np.ndarray, min_angle: float = MIN_ANGLE) -> ScrewAxis:
     if D.shape != (4, 4):
         raise DataError(f"a displacement must be a 4x4 matrix, got {D.shape}")
     R, t = D[:3, :3], D[:3, 3]
-    s, angle = rotation_axis_angle(R)
+    s, angle = axis_angle_from_matrix(R)
     if angle < min_angle:
         n = np.linalg.norm(t)
         d = t / n if n > 0 else np.array([0.0, 0.0, 1.0])
@@ -111,10 +95,13 @@ def displacement(T_i: np.ndarray, T_j: np.ndarray, frame: str = "fixed") -> np.n
     ``frame='fixed'``: ``T_j @ inv(T_i)`` (points in fixed coordinates); ``'moving'``:
     ``inv(T_i) @ T_j`` (in the moving frame at pose i).
     """
+    D: np.ndarray
     if frame == "fixed":
-        return T_j @ inverse_pose(T_i)
+        D = T_j @ inverse_pose(T_i)
+        return D
     if frame == "moving":
-        return inverse_pose(T_i) @ T_j
+        D = inverse_pose(T_i) @ T_j
+        return D
     raise DataError(f"unknown frame '{frame}'; valid: fixed, moving")
 
 
@@ -137,7 +124,7 @@ class ScrewAxes(NamedTuple):
         return np.cross(self.points, self.directions)
 
 
-def successive_screw_axes(motion, step: int = 1, frame: str = "fixed", min_angle: float = MIN_ANGLE) -> ScrewAxes:
+def successive_screw_axes(motion: Motion | npt.ArrayLike, step: int = 1, frame: str = "fixed", min_angle: float = MIN_ANGLE) -> ScrewAxes:
     """Screw axes of the displacements from pose i to pose i + step of a :class:`~kneeopt.motion.Motion`
     (or an (n, 4, 4) array of poses), in the fixed frame (default) or the moving frame."""
     poses = np.asarray(getattr(motion, "poses", motion), float)
@@ -175,7 +162,8 @@ class LinesPoint(NamedTuple):
     ill_conditioned: bool
 
 
-def closest_point_to_lines(points, directions, weights=None) -> LinesPoint:
+def closest_point_to_lines(points: npt.ArrayLike, directions: npt.ArrayLike,
+                           weights: npt.ArrayLike | None = None) -> LinesPoint:
     """Least-squares point closest to lines ``points[j] + lambda * directions[j]`` in closed form.
 
     Minimises ``sum_j w_j |(I - s_j s_j^T)(x - p_j)|^2`` by solving the 3x3 normal equations.

@@ -18,8 +18,8 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from ..anatomy import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
 from ..errors import AnatomyWarning, ModelError
+from ..geometry import ROLES, SIDES, Anatomy, assumed_anatomy, axis_text, bone_axes, parse_axis
 from .kinds import CLOSURE_SPECS, DRIVER_SPECS, AngleDriver, Closure
 from .mechanism import (
     JOINT_TYPES,
@@ -103,7 +103,7 @@ def load_mechanism(path) -> Mechanism:
     ModelError
         Naming the file, line and element of the first problem found.
     """
-    from ..io.tables import read_text
+    from ..files import read_text
 
     path = Path(path)
     text = read_text(path, "file", ModelError, "a mechanism file (URDF)")
@@ -508,6 +508,6 @@ def mechanism_to_urdf(mech: Mechanism) -> str:
 
 def save_mechanism(mech: Mechanism, path) -> Path:
     """Write the mechanism as URDF (atomically)."""
-    from ..io.files import atomic_write_text
+    from ..files import atomic_write_text
 
     return atomic_write_text(path, mechanism_to_urdf(mech))

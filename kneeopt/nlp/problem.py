@@ -30,10 +30,11 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DataError, SolverError, UnknownNameError
+from ..geometry.symbolic import relative_pose
 from ..kinematics.closures import closure_term
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit
-from .expressions import driver_expression, probe_length, relative_pose
+from .expressions import driver_expression, probe_length
 from .terms import ResidualTerm
 from .twin import CasadiTwin
 

@@ -24,10 +24,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..geometry.symbolic import anatomical_grood_suntay
 from ..kinematics.closures import closure_term
 from ..units import DEG, MM, to_display
 from .estimation import EstimationSpec, initial_configurations
-from .expressions import anatomical_grood_suntay, driver_expression
+from .expressions import driver_expression
 from .terms import GS_UNITS
 from .twin import CasadiTwin
 
@@ -179,7 +180,7 @@ def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_no
 def write_sensitivity(res: SensitivityResult, out_dir) -> list[Path]:
     """``sensitivity.csv`` (parameter, sigma_plus_percent, sigma_minus_percent, sigma_percent,
     sigma_linear_percent, note), ``sensitivity_matrix.csv`` and ``singular_values.csv``."""
-    from ..io.files import atomic_write_text
+    from ..files import atomic_write_text
 
     out = Path(out_dir)
 
