@@ -24,11 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(repeats: int = 5) -> int:
-    from kneeopt.kinematics.dh import rrpp_poses
-    from kneeopt.knee4dof.ligaments import all_lengths, gauss_newton_adjust
-    from kneeopt.knee4dof.model import LIGAMENTS, insertions_of
-    from kneeopt.nlp.knee4dof import core_mechanism, run_knee4dof, solve_adjustment
-    from kneeopt.nlp.registry import load_problem
+    from kneeopt.kinds.knee4dof.dh import rrpp_poses
+    from kneeopt.kinds.knee4dof.kind import run_knee4dof
+    from kneeopt.kinds.knee4dof.ligaments import all_lengths, gauss_newton_adjust
+    from kneeopt.kinds.knee4dof.model import LIGAMENTS, insertions_of
+    from kneeopt.kinds.knee4dof.nlp import core_mechanism, solve_adjustment
+    from kneeopt.kinds.registry import load_problem
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

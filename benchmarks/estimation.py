@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def exact_objective(spec, values_si: dict) -> float:
     """Eq. 2.23 without penalty with the exact kinematics (closures solved at each alpha); inf if infeasible."""
-    from kneeopt.nlp.sensitivity import _gs_display, _motion, _sigma
+    from kneeopt.kinds.estimation.sensitivity import _gs_display, _motion, _sigma
 
     mech = spec.mechanism.with_parameters(values_si)
     motion, ok, _ = _motion(mech, spec)
@@ -200,7 +200,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    from kneeopt.nlp.estimation import estimation_problem, load_estimation
+    from kneeopt.kinds.estimation import estimation_problem, load_estimation
     from kneeopt.nlp.problem import build_nlp, solve_nlp
 
     spec = load_estimation(args.problem)

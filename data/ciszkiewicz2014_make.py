@@ -12,8 +12,8 @@ The sweep is the reference motion of ``problems/ciszkiewicz2014_estimate20.toml`
 
 from pathlib import Path
 
+from kneeopt.kinds.estimation import read_parameter_table
 from kneeopt.model import load_mechanism, save_mechanism
-from kneeopt.nlp.estimation import read_parameter_table
 
 HERE = Path(__file__).resolve().parent
 

@@ -15,12 +15,12 @@ def solve(problem_file, out_dir=None, progress=None, overwrite=False):
     Writes the kind's result files and figures into ``out_dir`` (default ``out/<file stem>``)
     as one transaction (:class:`~kneeopt.io.files.OutputFolder`, which checks the folder first
     and raises :class:`~kneeopt.errors.OutputError`), and returns the
-    :class:`~kneeopt.nlp.registry.RunReport` (``status``, ``files``, ``result``). A failed solve
+    :class:`~kneeopt.kinds.registry.RunReport` (``status``, ``files``, ``result``). A failed solve
     leaves ``out_dir``'s files as they were, writes ``out_dir/failed/result.json`` and has
     ``report.success`` False.
     """
     from .io.files import FAILED, OutputFolder
-    from .nlp.registry import load_problem
+    from .kinds.registry import load_problem
     from .viz.problem_figures import write_problem_figures
 
     lp = load_problem(problem_file)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kneeopt.kinematics.dh import rrpp_poses
-from kneeopt.knee4dof.ligaments import all_lengths, gauss_newton_adjust, length_residuals
-from kneeopt.knee4dof.model import LIGAMENTS, RADIUS, table_6_5, table_6_6
-from kneeopt.knee4dof.synthetic import synthetic_workspace
-from kneeopt.nlp.knee4dof import core_mechanism, solve_adjustment
+from kneeopt.kinds.knee4dof.dh import rrpp_poses
+from kneeopt.kinds.knee4dof.ligaments import all_lengths, gauss_newton_adjust, length_residuals
+from kneeopt.kinds.knee4dof.model import LIGAMENTS, RADIUS, table_6_5, table_6_6
+from kneeopt.kinds.knee4dof.nlp import core_mechanism, solve_adjustment
+from kneeopt.kinds.knee4dof.synthetic import synthetic_workspace
 from kneeopt.nlp.problem import MultiStart, SolverOptions
 from kneeopt.units import MM
 

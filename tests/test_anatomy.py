@@ -19,11 +19,11 @@ from helpers import ROOT, SPHERICAL_URDF, fd_jacobian_on_manifold, random_config
 from kneeopt import Motion
 from kneeopt.anatomy import Anatomy
 from kneeopt.errors import AnatomyWarning, DataError, ModelError
+from kneeopt.kinds.knee4dof.model import knee4dof_urdf
 from kneeopt.kinematics.drivers import make_driver
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.state import BatchKinematics, Kinematics
 from kneeopt.kinematics.sweep import sweep
-from kneeopt.knee4dof.model import knee4dof_urdf
 from kneeopt.model import load_mechanism, mechanism_to_urdf, parse_mechanism
 from kneeopt.nlp.expressions import anatomical_grood_suntay, driver_expression
 from kneeopt.nlp.twin import CasadiTwin
@@ -360,7 +360,7 @@ def test_bad_kneeopt_bone_attributes_are_refused(attrs, message):
 def test_motion_csv_anatomy_lines_round_trip(tmp_path):
     mech = load_mechanism(RRPP_URDF)
     rng = np.random.default_rng(5)
-    from kneeopt.kinematics.dh import rrpp_pose
+    from kneeopt.kinds.knee4dof.dh import rrpp_pose
 
     poses = np.array([rrpp_pose(*(rng.uniform(-0.4, 0.4, 4) * [1, 1, 0.02, 0.02]), 0.025) for _ in range(7)])
     m = Motion(poses, np.linspace(0, 1, 7), "flexion", "rad", "femur", "tibia", anatomy=mech.anatomy)
@@ -415,8 +415,8 @@ def test_sweep_json_names_the_bones(tmp_path):
 def test_estimation_compares_anatomical_angles_of_a_femur_fixed_mechanism():
     """A femur-fixed mechanism fitted to its tibia-fixed twin's motion: the anatomical values agree,
     so the fit returns the twin's parameter and a zero objective."""
+    from kneeopt.kinds.estimation import initial_configurations
     from kneeopt.nlp import FreeParameter, GroodSuntayTerm, Problem, Sample, build_nlp, solve_nlp
-    from kneeopt.nlp.estimation import initial_configurations
 
     tib = load_mechanism(SPHERICAL_URDF)
     reference = sweep(tib, "flexion", np.radians(np.arange(0.0, 81.0, 10.0)), find_intervals=False).motion

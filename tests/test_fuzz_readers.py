@@ -21,10 +21,10 @@ from hypothesis import strategies as st
 
 from kneeopt.errors import KneeoptError
 from kneeopt.io.sto import read_sto_motion
+from kneeopt.kinds.estimation import read_parameter_table
+from kneeopt.kinds.registry import load_problem
 from kneeopt.model import load_mechanism
 from kneeopt.motion import Motion
-from kneeopt.nlp.estimation import read_parameter_table
-from kneeopt.nlp.registry import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = Path(tempfile.mkdtemp(prefix="kneeopt-fuzz-"))

@@ -11,9 +11,9 @@ import pytest
 
 from kneeopt.cli import main
 from kneeopt.errors import DataError
-from kneeopt.nlp.estimation import estimation_problem, load_estimation, read_parameter_table, solve_estimation
+from kneeopt.kinds.estimation import estimation_problem, load_estimation, read_parameter_table, solve_estimation
+from kneeopt.kinds.registry import ProblemFileError, registered_kinds
 from kneeopt.nlp.problem import MultiStart, build_nlp, solve_nlp
-from kneeopt.nlp.registry import ProblemFileError, registered_kinds
 
 ROOT = Path(__file__).resolve().parents[1]
 E20 = ROOT / "problems" / "ciszkiewicz2014_estimate20.toml"

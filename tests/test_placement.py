@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from kneeopt.io.sto import read_sto_motion
-from kneeopt.kinematics.dh import rrpp_poses
-from kneeopt.kinematics.placement import PlacementWarning, fit_circle, fit_plane, pattern_poses, place_model
+from kneeopt.kinds.knee4dof.closest import pose_errors, sequential_closest
+from kneeopt.kinds.knee4dof.dh import rrpp_poses
+from kneeopt.kinds.knee4dof.model import RADIUS
+from kneeopt.kinds.knee4dof.placement import PlacementWarning, fit_circle, fit_plane, pattern_poses, place_model
 from kneeopt.kinematics.spatial import make_pose, rpy_to_matrix
-from kneeopt.knee4dof.closest import pose_errors, sequential_closest
-from kneeopt.knee4dof.model import RADIUS
 
 
 def test_plane_and_circle_fits_recover_a_known_circle(rng):

@@ -8,11 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from kneeopt.kinematics.dh import dh_chain, rrpp_dh_rows, rrpp_inverse, rrpp_pose, rrpp_poses
-from kneeopt.kinematics.mobility import mobility
-from kneeopt.kinematics.solver import ClosedLoopSolver
-from kneeopt.kinematics.state import Kinematics
-from kneeopt.knee4dof.model import (
+from kneeopt.kinds.knee4dof.dh import dh_chain, rrpp_dh_rows, rrpp_inverse, rrpp_pose, rrpp_poses
+from kneeopt.kinds.knee4dof.model import (
     LIGAMENTS,
     RADIUS,
     RRPP_JOINTS,
@@ -23,6 +20,9 @@ from kneeopt.knee4dof.model import (
     table_6_5,
     table_6_6,
 )
+from kneeopt.kinematics.mobility import mobility
+from kneeopt.kinematics.solver import ClosedLoopSolver
+from kneeopt.kinematics.state import Kinematics
 from kneeopt.model import load_mechanism, parse_mechanism
 from kneeopt.units import MM
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from kneeopt.cli import main
-from kneeopt.knee4dof.synthetic import synthetic_workspace
+from kneeopt.kinds.knee4dof.synthetic import synthetic_workspace
 from kneeopt.motion import Motion
 
 ROOT = Path(__file__).resolve().parents[1]

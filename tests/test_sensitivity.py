@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from kneeopt.cli import main
-from kneeopt.nlp.estimation import load_estimation
-from kneeopt.nlp.sensitivity import sensitivity_analysis
+from kneeopt.kinds.estimation import load_estimation
+from kneeopt.kinds.estimation.sensitivity import sensitivity_analysis
 
 ROOT = Path(__file__).resolve().parents[1]
 

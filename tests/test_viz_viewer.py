@@ -189,7 +189,7 @@ def test_serve_on_meshcat_server(mech):
 def test_a_driver_does_not_determine_a_four_dof_knee():
     """The 4-DoF knee driven by flexion alone would leave three coordinates at rest: its motion is
     drawn from the poses, with a note saying why."""
-    from kneeopt.kinematics.dh import rrpp_poses
+    from kneeopt.kinds.knee4dof.dh import rrpp_poses
     from kneeopt.kinematics.spatial import grood_suntay_array
 
     knee = load_mechanism(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf")

@@ -4,7 +4,7 @@
   25 mm, centres 60 mm apart, on the tibia plane (Table 6.1); a floating tibia held by two sphere-on-plane closures.
   SPS chains ACL, PCL, MCL, LCL: spherical at A_i, prismatic <lig>_length, closure at B_i.
   Insertion points: Table 6.6 unless given (Table 6.3 did not survive in the source text).
-  Written by kneeopt.knee4dof.model.knee4dof_urdf; SI units.
+  Written by kneeopt.kinds.knee4dof.model.knee4dof_urdf; SI units.
 -->
 <robot name="arredondo2019_free_tibia">
   <link name="femur"/>

@@ -4,7 +4,7 @@
   25 mm, centres 60 mm apart, on the tibia plane (Table 6.1); the RRPP chain theta1, theta2, p1, p2 of Table 6.4 / Eq. 6.6, all zero at full extension.
   SPS chains ACL, PCL, MCL, LCL: spherical at A_i, prismatic <lig>_length, closure at B_i.
   Insertion points: Table 6.6 unless given (Table 6.3 did not survive in the source text).
-  Written by kneeopt.knee4dof.model.knee4dof_urdf; SI units.
+  Written by kneeopt.kinds.knee4dof.model.knee4dof_urdf; SI units.
 -->
 <robot name="arredondo2019_rrpp_4sps">
   <link name="femur"/>

@@ -65,7 +65,7 @@ def _progress(quiet):
 def run_solve(args) -> int:
     from pathlib import Path
 
-    from ..nlp.registry import load_problem
+    from ..kinds.registry import load_problem
 
     lp = load_problem(args.problem)
     folder = output_folder(args, "solve", args.out if args.out is not None else Path("out") / Path(args.problem).stem)
@@ -103,8 +103,8 @@ MAX_DELTA_MM = 100.0
 
 def run_sensitivity(args) -> int:
     from ..errors import DataError
-    from ..nlp.estimation import load_estimation
-    from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
+    from ..kinds.estimation import load_estimation
+    from ..kinds.estimation.sensitivity import sensitivity_analysis, write_sensitivity
 
     if not (np.isfinite(args.delta_mm) and 0 < args.delta_mm <= MAX_DELTA_MM):
         raise DataError(f"--delta-mm must be a perturbation in (0, {MAX_DELTA_MM:g}] mm, got {args.delta_mm:g}")

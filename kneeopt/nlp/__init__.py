@@ -5,7 +5,7 @@
   length, regularisation); how to add one is in its docstring.
 - :mod:`kneeopt.nlp.problem`: :class:`Problem`, :func:`build_nlp` (inspectable),
   :func:`solve_nlp` (IPOPT, seeded multi-start), named results.
-- :mod:`kneeopt.nlp.registry`: problem kinds read from TOML files; how to add one is in its
+- :mod:`kneeopt.kinds.registry`: problem kinds read from TOML files; how to add one is in its
   docstring.
 """
 

@@ -1,7 +1,7 @@
 """The figures of each problem kind, drawn after a solve by the face (``kneeopt solve``, :func:`kneeopt.solve`).
 
 The NLP layer writes result files only; figures are views. A kind's figure writer takes the
-``result`` of its :class:`~kneeopt.nlp.registry.RunReport` and the output folder, and returns
+``result`` of its :class:`~kneeopt.kinds.registry.RunReport` and the output folder, and returns
 the paths it wrote. A kind without a writer here simply has no figures.
 """
 
@@ -29,7 +29,7 @@ def _dense_fit(res, n: int = 121):
 
 
 def _estimation(res, out_dir: Path) -> list[Path]:
-    from ..nlp.estimation import translation_offset_mm
+    from ..kinds.estimation.kind import translation_offset_mm
     from .nlp_figures import save_fit_figure
 
     return [save_fit_figure(res.fitted_motion, res.spec.reference, out_dir / "fit.png",

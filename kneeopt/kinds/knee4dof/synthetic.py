@@ -13,10 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..kinematics.dh import rrpp_poses
-from ..kinematics.spatial import make_pose, rpy_to_matrix
-from ..motion import Motion
-from ..units import DEG, MM
+from ...kinematics.spatial import make_pose, rpy_to_matrix
+from ...motion import Motion
+from ...units import DEG, MM
+from .dh import rrpp_poses
 from .ligaments import all_lengths
 from .model import LIGAMENTS, RADIUS, Insertions, table_6_6
 

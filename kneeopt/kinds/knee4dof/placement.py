@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DataError
-from .fits import PlaneFit, fit_plane, project_onto_plane
-from .fits import fit_circle as fit_circle_2d
-from .spatial import inverse_pose, make_pose, rotation_angle
+from ...errors import DataError
+from ...kinematics.fits import PlaneFit, fit_plane, project_onto_plane
+from ...kinematics.fits import fit_circle as fit_circle_2d
+from ...kinematics.spatial import inverse_pose, make_pose, rotation_angle
 
 
 class PlacementWarning(UserWarning):

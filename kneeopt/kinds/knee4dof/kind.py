@@ -1,145 +1,25 @@
-"""NLPs of the 4-DoF knee of seed 001, built on :mod:`kneeopt.nlp.problem`.
 
-Two problems, both ordinary :class:`~kneeopt.nlp.problem.Problem` objects:
+"""Problem kind 'knee4dof': the 4-DoF knee of seed 001 in a measured workspace.
 
-- **closest reachable pose** (:func:`closest_pose_problem`): one free sample per measured
-  pose, the four coordinates ``theta1, theta2, p1, p2`` of the RRPP chain, and a
-  :class:`~kneeopt.nlp.terms.PoseTerm` against the goal ``T_femur_tibia``. Weights: ``w_rot``
-  per degree of the rotation error ``vee(R_g^T R - R^T R_g) / 2`` (sin(angle) times the axis,
-  in the tibia frame) and ``w_pos`` per millimetre of origin error (femur frame); the default
-  ``w_rot = w_pos = 1`` weighs 1 deg like 1 mm. The samples are independent, so one NLP
-  solves all poses; each starts from the sequential procedure's answer.
-- **insertion-point adjustment** (:func:`adjustment_problem`, seed 001 section 6.5): fixed
-  samples (the reached poses), the six insertion coordinates of each ligament free inside a box
-  around their start, and a :class:`~kneeopt.nlp.terms.ProbeLengthTerm` per ligament against its
-  prescribed lengths ``L*(theta_j)`` (weight per mm), with an optional
-  :class:`~kneeopt.nlp.terms.RegularisationTerm` (per mm^2).
-
-Both use the RRPP mechanism without the SPS joints (ligaments as probes): the tibia's
-motion is the same, with 4 coordinates per pose instead of 20.
+Stages, one function each: read the workspace, place the model in it, closest reachable poses
+(sequential and NLP), flexion per pose, prescribed lengths, insertion-point adjustment (IPOPT and
+the thesis's Gauss-Newton), multi-start per ligament; then the result and its files.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from pathlib import Path
+
 import numpy as np
 
-from ..knee4dof.model import LIGAMENTS, RRPP_JOINTS, Insertions, insertion_parameters, knee4dof_urdf
-from ..model import parse_mechanism
-from ..motion import Motion
-from ..units import MM
-from .problem import FreeParameter, MultiStart, Problem, Sample, SolverOptions, build_nlp, solve_nlp
-from .terms import PoseTerm, ProbeLengthTerm, RegularisationTerm
-
-
-def core_mechanism(insertions: Insertions | None = None, radius: float | None = None):
-    """The RRPP knee with ligaments as probes only (4 coordinates ``theta1, theta2, p1, p2``)."""
-    kw = {} if radius is None else {"radius": radius}
-    return parse_mechanism(knee4dof_urdf(insertions, sps_chains=False, name="arredondo2019_rrpp_core", **kw),
-                           source="arredondo2019_rrpp_core")
-
-
-def _q_full(mech, q_rrpp: np.ndarray) -> np.ndarray:
-    q = np.tile(mech.pinocchio.neutral(), (len(q_rrpp), 1))
-    for k, j in enumerate(RRPP_JOINTS):
-        q[:, mech.pinocchio.joints[j].idx_q] = q_rrpp[:, k]
-    return q
-
-
-def _q_rrpp(mech, Q: np.ndarray) -> np.ndarray:
-    return np.column_stack([Q[:, mech.pinocchio.joints[j].idx_q] for j in RRPP_JOINTS])
-
-
-def closest_pose_problem(mech, goals: np.ndarray, q_start: np.ndarray, w_rot: float = 1.0, w_pos: float = 1.0,
-                         options: SolverOptions | None = None) -> Problem:
-    """The closest-reachable-pose NLP (see the module docstring).
-
-    Parameters
-    ----------
-    mech : Mechanism
-        :func:`core_mechanism` (or any mechanism whose only joints are the RRPP chain).
-    goals : (n, 4, 4) array
-        Goal poses ``T_femur_tibia`` [m].
-    q_start : (n, 4) array
-        Start (theta1, theta2 [rad], p1, p2 [m]) per pose.
-    w_rot, w_pos : float
-        Per degree and per millimetre.
-    """
-    target = Motion(np.asarray(goals, dtype=float), fixed_frame=mech.fixed_link, moving_frame=mech.moving_link,
-                    anatomy=mech.anatomy)
-    Q0 = _q_full(mech, np.asarray(q_start, dtype=float))
-    samples = [Sample(q, label=f"pose {k}") for k, q in enumerate(Q0)]
-    return Problem(mech, samples, [], [PoseTerm(target, w_rot, w_pos, name="pose")], closures=False,
-                   options=options or SolverOptions(tol=1e-14), name="closest_pose")
-
-
-def solve_closest_pose(mech, goals, q_start, w_rot=1.0, w_pos=1.0, options=None):
-    """Solve :func:`closest_pose_problem`; returns ``(q (n, 4), NLPSolution)``."""
-    sol = solve_nlp(build_nlp(closest_pose_problem(mech, goals, q_start, w_rot, w_pos, options)))
-    return _q_rrpp(mech, sol.configurations), sol
-
-
-def pose_term_cost(reached: np.ndarray, goals: np.ndarray, w_rot: float = 1.0, w_pos: float = 1.0) -> np.ndarray:
-    """Per pose (n,), the closest-pose NLP's own objective: the squared residuals of its PoseTerm."""
-    A = np.asarray(reached, dtype=float).reshape(-1, 4, 4)
-    G = np.asarray(goals, dtype=float).reshape(-1, 4, 4)
-    M = np.einsum("nji,njk->nik", G[:, :3, :3], A[:, :3, :3])  # R_g^T R
-    S = M - M.transpose(0, 2, 1)
-    er = np.column_stack([S[:, 2, 1], S[:, 0, 2], S[:, 1, 0]]) / 2 / np.radians(1.0)
-    ep = (A[:, :3, 3] - G[:, :3, 3]) / MM
-    return (w_rot * er) ** 2 @ np.ones(3) + (w_pos * ep) ** 2 @ np.ones(3)
-
-
-def adjustment_problem(mech, q_rrpp: np.ndarray, prescribed: dict, *, bound_mm: float = 20.0,
-                       regularisation: float = 0.0, weight: float = 1.0, options: SolverOptions | None = None,
-                       multistart: MultiStart | None = None) -> Problem:
-    """The insertion-point adjustment NLP (seed 001 Eq. 6.19-6.23) for the ligaments in ``prescribed``.
-
-    Parameters
-    ----------
-    mech : Mechanism
-        :func:`core_mechanism` with the start insertion points.
-    q_rrpp : (n, 4) array
-        Reached configurations, held fixed.
-    prescribed : dict[str, (n,) array]
-        Prescribed lengths ``L*`` [m] per ligament.
-    bound_mm : float
-        Each insertion coordinate stays within +- this of its start [mm].
-    regularisation : float
-        Weight per mm^2 of the points' squared displacement (0: none).
-    weight : float
-        Per mm of length error.
-    """
-    Q = _q_full(mech, np.asarray(q_rrpp, dtype=float))
-    samples = [Sample(q, free=False, label=f"pose {k}") for k, q in enumerate(Q)]
-    free, terms = [], []
-    for lig, L in prescribed.items():
-        fa, fb = insertion_parameters(lig)
-        for n in fa + fb:
-            v = mech.value(n)
-            free.append(FreeParameter(n, v - bound_mm * MM, v + bound_mm * MM))
-        terms.append(ProbeLengthTerm(lig, np.asarray(L, dtype=float), weight, name=lig))
-    if regularisation > 0:
-        terms.append(RegularisationTerm(regularisation))
-    return Problem(mech, samples, free, terms, closures=False, options=options or SolverOptions(tol=1e-14),
-                   multistart=multistart or MultiStart(), name="adjustment")
-
-
-def solve_adjustment(mech, q_rrpp, prescribed, **kw):
-    """Solve :func:`adjustment_problem`; returns ``(Insertions, NLPSolution)`` (others kept from ``mech``)."""
-    sol = solve_nlp(build_nlp(adjustment_problem(mech, q_rrpp, prescribed, **kw)))
-    m = sol.mechanism
-    ins = Insertions({n: m.point_xyz(f"A_{n}") for n in LIGAMENTS}, {n: m.point_xyz(f"B_{n}") for n in LIGAMENTS})
-    return ins, sol
-
-
-# --------------------------------------------------------------------------- the problem kind 'knee4dof'
-
-from dataclasses import dataclass, field  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from ..errors import KneeoptError  # noqa: E402
-from ..units import DEG  # noqa: E402
-from .registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind  # noqa: E402
+from ...errors import KneeoptError
+from ...motion import Motion
+from ...nlp.problem import MultiStart, SolverOptions
+from ...units import DEG, MM
+from ..registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind
+from .model import LIGAMENTS, Insertions
+from .nlp import core_mechanism, pose_term_cost, solve_adjustment, solve_closest_pose
 
 WORKSPACE_FORMATS = ("sto", "csv", "synthetic")
 FLEXION_SOURCES = ("jam", "theta1", "driver")
@@ -164,7 +44,7 @@ class Knee4DofSpec:
 
 def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
     """Read and validate a 'knee4dof' problem file."""
-    from ..model import load_mechanism
+    from ...model import load_mechanism
 
     name = t.get("name", str, Path(source).stem)
     mpath = t.path_value("mechanism")
@@ -251,7 +131,7 @@ def _jam_flexion(poses: np.ndarray) -> np.ndarray:
 
 def _read_length_columns(path: Path) -> dict:
     """The ``<LIG>_length_mm`` columns of a workspace table [m] (prescribed = 'workspace_columns')."""
-    from ..io.tables import numeric_column, read_table
+    from ...io.tables import numeric_column, read_table
 
     header, rows = read_table(path, "workspace table")
     return {lig: numeric_column(path, header, rows, f"{lig}_length_mm", "workspace table (prescribed = "
@@ -260,15 +140,15 @@ def _read_length_columns(path: Path) -> dict:
 
 def prepare_workspace(spec: Knee4DofSpec):
     """Workspace poses ``T_A_pattern`` (n, 4, 4), measured flexion (n,) or None, length columns or None, notes."""
-    from ..io.sto import read_sto_motion
-    from ..kinematics.placement import pattern_poses
-    from ..knee4dof.synthetic import synthetic_workspace
+    from ...io.sto import read_sto_motion
+    from .placement import pattern_poses
+    from .synthetic import synthetic_workspace
 
     ws = spec.workspace
     notes = {}
     if ws["format"] == "synthetic":
         sw = synthetic_workspace(ws["poses"])
-        return sw.workspace.poses, sw.flexion, sw.lengths, {"generated": "kneeopt.knee4dof.synthetic"}
+        return sw.workspace.poses, sw.flexion, sw.lengths, {"generated": "kneeopt.kinds.knee4dof.synthetic"}
     if ws["format"] == "csv":
         m = Motion.from_csv(ws["file"])
         cols = _read_length_columns(ws["file"]) if spec.adjustment["prescribed"] == "workspace_columns" else None
@@ -291,12 +171,12 @@ def run_knee4dof(spec: Knee4DofSpec, progress=None) -> dict:
     import time
     import warnings
 
-    from ..kinematics.dh import rrpp_poses
-    from ..kinematics.placement import place_model
-    from ..knee4dof.closest import pose_errors, sequential_closest
-    from ..knee4dof.ligaments import all_lengths, gauss_newton_adjust
-    from ..knee4dof.model import insertions_of, table_6_5
-    from ..knee4dof.synthetic import pose_from_display
+    from .closest import pose_errors, sequential_closest
+    from .dh import rrpp_poses
+    from .ligaments import all_lengths, gauss_newton_adjust
+    from .model import insertions_of, table_6_5
+    from .placement import place_model
+    from .synthetic import pose_from_display
 
     mech = spec.mechanism
     r = mech.value("theta1_origin_y")
@@ -318,7 +198,7 @@ def run_knee4dof(spec: Knee4DofSpec, progress=None) -> dict:
         goals = placed.goals(W)
         placement_info.update(placed.to_display())
     else:
-        from ..kinematics.spatial import inverse_pose
+        from ...kinematics.spatial import inverse_pose
 
         T_A_f = pose_from_display(pl["femur_xyz_mm"], pl["femur_rpy_deg"])
         T_t_B = pose_from_display(pl["pattern_xyz_mm"], pl["pattern_rpy_deg"])
@@ -441,7 +321,7 @@ def write_knee4dof(out: dict, out_dir) -> list:
     import csv
     import io
 
-    from ..io.files import atomic_write_json, atomic_write_text
+    from ...io.files import atomic_write_json, atomic_write_text
 
     out_dir = Path(out_dir)
     res, a = out["result"], out["arrays"]
@@ -491,7 +371,7 @@ class Knee4DofKind(ProblemKind):
         return load_knee4dof_table(table, source)
 
     def run(self, spec: Knee4DofSpec, out_dir: Path, progress=None) -> RunReport:
-        from .problem import IpoptOptionError
+        from ...nlp.problem import IpoptOptionError
 
         try:
             out = run_knee4dof(spec, progress)

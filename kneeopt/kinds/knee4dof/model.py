@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError, UnknownNameError
-from ..io.tables import column_index, numeric_column, read_table
-from ..kinematics.dh import rrpp_pose
-from ..paths import project_data_file
-from ..units import MM
+from ...errors import DataError, UnknownNameError
+from ...io.tables import column_index, numeric_column, read_table
+from ...paths import project_data_file
+from ...units import MM
+from .dh import rrpp_pose
 
 LIGAMENTS = ("ACL", "PCL", "MCL", "LCL")
 RRPP_JOINTS = ("theta1", "theta2", "p1", "p2")
@@ -165,7 +165,7 @@ def knee4dof_urdf(insertions: Insertions | None = None, *, free_tibia: bool = Fa
     out.append("  " + ("SPS chains ACL, PCL, MCL, LCL: spherical at A_i, prismatic <lig>_length, closure at B_i."
                        if sps_chains else "Ligaments as length probes only (no SPS joints)."))
     out.append("  Insertion points: Table 6.6 unless given (Table 6.3 did not survive in the source text).")
-    out.append("  Written by kneeopt.knee4dof.model.knee4dof_urdf; SI units.")
+    out.append("  Written by kneeopt.kinds.knee4dof.model.knee4dof_urdf; SI units.")
     out.append("-->")
     out.append(f'<robot name="{name}">')
     out.append('  <link name="femur"/>')
@@ -291,7 +291,7 @@ def assemble(mech, q_rrpp) -> np.ndarray:
     """
     import pinocchio as pin
 
-    from ..kinematics.spatial import rpy_to_matrix
+    from ...kinematics.spatial import rpy_to_matrix
 
     q = mech.pinocchio.neutral()
     q[rrpp_indices(mech)] = np.asarray(q_rrpp, dtype=float)

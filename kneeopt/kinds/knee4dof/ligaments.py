@@ -5,7 +5,7 @@ length at pose ``j`` is ``L_ij = |a_i - T_femur_tibia[j] b_i|`` (the fixed frame
 the thesis cancels). The adjustment of section 6.5 moves ``a_i`` and ``b_i`` so that
 ``L_ij`` follows a prescribed curve ``L*_i(theta_j)``: the residuals
 ``d_ij = L_ij - L*_ij`` (Eq. 6.19-6.23). The IPOPT version is in
-:mod:`kneeopt.nlp.knee4dof`; the thesis's Gauss-Newton (its Eq. 3.8) is here as the
+:mod:`kneeopt.kinds.knee4dof.nlp`; the thesis's Gauss-Newton (its Eq. 3.8) is here as the
 baseline.
 """
 
@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import SolverError
+from ...errors import SolverError
 from .model import LIGAMENTS, Insertions
 
 

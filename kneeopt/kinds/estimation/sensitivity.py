@@ -24,11 +24,11 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..units import DEG, MM, to_display
-from .estimation import EstimationSpec, initial_configurations
-from .expressions import anatomical_grood_suntay, closure_expression, driver_expression
-from .terms import GS_UNITS
-from .twin import CasadiTwin
+from ...nlp.expressions import anatomical_grood_suntay, closure_expression, driver_expression
+from ...nlp.terms import GS_UNITS
+from ...nlp.twin import CasadiTwin
+from ...units import DEG, MM, to_display
+from .kind import EstimationSpec, initial_configurations
 
 _SCALE = {"deg": DEG, "mm": MM}
 
@@ -83,8 +83,8 @@ def _sigma(values: dict, target: dict, ranges: dict, weights: dict) -> float:
 
 
 def _motion(mech, spec: EstimationSpec):
-    from ..kinematics.state import Kinematics
-    from ..motion import Motion
+    from ...kinematics.state import Kinematics
+    from ...motion import Motion
 
     values = spec.driver_values()
     Q, ok = initial_configurations(mech, spec.driver, values)
@@ -127,7 +127,7 @@ def sensitivity_matrix(spec: EstimationSpec, Q: np.ndarray, ranges: dict):
 
 def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_nominal: bool = False) -> SensitivityResult:
     """Seed 000 Eq. 2.21-2.22 for every free parameter at +-``delta_mm``, and the analytic matrix."""
-    from ..errors import DataError, KneeoptError
+    from ...errors import DataError, KneeoptError
 
     if not np.isfinite(delta_mm) or delta_mm <= 0:
         raise DataError(f"--delta-mm must be a positive number, got {delta_mm:g}")
@@ -176,7 +176,7 @@ def sensitivity_analysis(spec: EstimationSpec, delta_mm: float = 1.0, against_no
 def write_sensitivity(res: SensitivityResult, out_dir) -> list[Path]:
     """``sensitivity.csv`` (parameter, sigma_plus_percent, sigma_minus_percent, sigma_percent,
     sigma_linear_percent, note), ``sensitivity_matrix.csv`` and ``singular_values.csv``."""
-    from ..io.files import atomic_write_text
+    from ...io.files import atomic_write_text
 
     out = Path(out_dir)
 

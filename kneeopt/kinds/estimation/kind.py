@@ -68,12 +68,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DataError, InfeasiblePoseError, KneeoptError
-from ..io.tables import column_index, number, numeric_column, read_table
-from ..model import Mechanism, load_mechanism
-from ..motion import GS_COLUMNS, Motion
-from ..units import DEG, MM, from_display, to_display
-from .problem import (
+from ...errors import DataError, InfeasiblePoseError, KneeoptError
+from ...io.tables import column_index, number, numeric_column, read_table
+from ...model import Mechanism, load_mechanism
+from ...motion import GS_COLUMNS, Motion
+from ...nlp.problem import (
     FreeParameter,
     IpoptOptionError,
     MultiStart,
@@ -84,8 +83,9 @@ from .problem import (
     build_nlp,
     solve_nlp,
 )
-from .registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind
-from .terms import GS_QUANTITIES, GroodSuntayTerm, RegularisationTerm
+from ...nlp.terms import GS_QUANTITIES, GroodSuntayTerm, RegularisationTerm
+from ...units import DEG, MM, from_display, to_display
+from ..registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind
 
 # --------------------------------------------------------------------------- tables of parameters
 
@@ -169,7 +169,7 @@ def initial_configurations(mech: Mechanism, driver: str, values) -> tuple[np.nda
     """Configurations (n, nq) at driver ``values`` [SI] tracked along one branch from the
     reference configuration, and which of them had a real solution; an infeasible value takes
     the configuration of the nearest feasible one as its guess."""
-    from ..kinematics.solver import ClosedLoopSolver
+    from ...kinematics.solver import ClosedLoopSolver
 
     solver = ClosedLoopSolver(mech, driver)
     values = np.asarray(values, dtype=float)
@@ -213,7 +213,7 @@ class EstimationResult:
 
 def fitted_motion(spec: EstimationSpec, sol: NLPSolution) -> Motion:
     """The fitted mechanism's poses ``T_fixed_moving`` at the solution's configurations."""
-    from ..kinematics.state import Kinematics
+    from ...kinematics.state import Kinematics
 
     kin = Kinematics(sol.mechanism)
     poses = np.array([kin.update(q, jacobians=False).relative_pose() for q in sol.configurations])
@@ -292,8 +292,8 @@ def write_estimation(res: EstimationResult, out_dir) -> list[Path]:
     failure status and the last iterate) is written, and stale fit files (and ``fit.png``,
     which the views draw, :mod:`kneeopt.viz.problem_figures`) are removed.
     """
-    from ..io.files import atomic_write_json
-    from ..model import save_mechanism
+    from ...io.files import atomic_write_json
+    from ...model import save_mechanism
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -424,7 +424,7 @@ def load_estimation_table(t: Table, source: Path) -> EstimationSpec:
     except KneeoptError as exc:
         raise ProblemFileError(f"{source}: key 'mechanism': {exc}") from None
     driver = t.get("driver", str, "flexion")
-    from ..kinematics.drivers import available_drivers
+    from ...kinematics.drivers import available_drivers
 
     if driver not in available_drivers(mech):
         t.fail("driver", f"unknown driver '{driver}'; valid: {', '.join(available_drivers(mech))}")
@@ -535,7 +535,7 @@ register_kind(EstimationKind())
 
 def load_estimation(path) -> EstimationSpec:
     """Read an 'estimation' problem file (Python API)."""
-    from .registry import load_problem
+    from ..registry import load_problem
 
     lp = load_problem(path)
     if lp.kind.name != "estimation":

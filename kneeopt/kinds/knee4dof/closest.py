@@ -13,7 +13,7 @@ height above the tibia plane, which the chain fixes. kneeopt matches x and z ins
 least-squares sense (minimum-norm ``p1, p2``) for comparison.
 
 The NLP version (weighted SE(3) error over the four coordinates) lives in
-:mod:`kneeopt.nlp.knee4dof`.
+:mod:`kneeopt.kinds.knee4dof.nlp`.
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import UnknownNameError
-from ..kinematics.dh import _slides_xz, rrpp_poses
-from ..kinematics.spatial import axis_angles_and_distances
-from ..units import DEG, MM
+from ...errors import UnknownNameError
+from ...kinematics.spatial import axis_angles_and_distances
+from ...units import DEG, MM
+from .dh import _slides_xz, rrpp_poses
 
 
 class ClosestPoses(NamedTuple):

@@ -32,7 +32,7 @@ from pathlib import Path
 from ..errors import DataError
 
 #: modules that register problem kinds when imported
-KIND_MODULES = ["kneeopt.nlp.estimation", "kneeopt.nlp.knee4dof"]
+KIND_MODULES = ["kneeopt.kinds.estimation", "kneeopt.kinds.knee4dof"]
 
 _KINDS: dict = {}
 
