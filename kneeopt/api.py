@@ -9,23 +9,39 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def solve(problem_file, out_dir=None, progress=None, overwrite=False):
-    """Solve a problem file of any registered kind, as ``kneeopt solve FILE --out DIR``.
+def solve(problem, out_dir=None, progress=None, overwrite=False, *, folder=None):
+    """Solve a problem file of any registered kind: the one entry point (``kneeopt solve FILE --out DIR`` calls it).
 
-    Writes the kind's result files and figures into ``out_dir`` (default ``out/<file stem>``)
-    as one transaction (:class:`~kneeopt.io.files.OutputFolder`, which checks the folder first
-    and raises :class:`~kneeopt.errors.OutputError`), and returns the
-    :class:`~kneeopt.kinds.registry.RunReport` (``status``, ``files``, ``result``). A failed solve
-    leaves ``out_dir``'s files as they were, writes ``out_dir/failed/result.json`` and has
-    ``report.success`` False.
+    Parameters
+    ----------
+    problem : path or LoadedProblem
+        A problem file (TOML), or one already read by :func:`kneeopt.kinds.registry.load_problem`.
+    out_dir : path, optional
+        Where the kind's result files and figures go (default ``out/<file stem>``), written as one
+        transaction (:class:`~kneeopt.io.files.OutputFolder`, which checks the folder first and
+        raises :class:`~kneeopt.errors.OutputError`); the kind writes only into its staging folder.
+    progress : callable(done, total), optional
+    overwrite : bool
+        Write into a non-empty folder that kneeopt did not write.
+    folder : OutputFolder, optional
+        The transaction to write into instead of one made from ``out_dir`` (the CLI's, whose errors
+        name ``--out``).
+
+    Returns
+    -------
+    RunReport
+        ``status``, ``files`` (final paths), ``lines`` and ``result``: the kind's typed result
+        (e.g. :class:`~kneeopt.kinds.estimation.EstimationResult`). A failed solve leaves the
+        folder's files as they were, writes ``failed/result.json`` and has ``report.success`` False.
     """
     from .io.files import FAILED, OutputFolder
-    from .kinds.registry import load_problem
+    from .kinds.registry import LoadedProblem, load_problem
     from .viz.problem_figures import write_problem_figures
 
-    lp = load_problem(problem_file)
-    out = Path(out_dir) if out_dir is not None else Path("out") / Path(problem_file).stem
-    folder = OutputFolder(out, "solve", overwrite=overwrite, flag="out_dir", argv=[str(problem_file), str(out)])
+    lp = problem if isinstance(problem, LoadedProblem) else load_problem(problem)
+    if folder is None:
+        out = Path(out_dir) if out_dir is not None else Path("out") / lp.source.stem
+        folder = OutputFolder(out, "solve", overwrite=overwrite, flag="out_dir", argv=[str(lp.source), str(out)])
     with folder as stage:
         report = lp.kind.run(lp.spec, stage, progress)
         if report.success:

@@ -67,10 +67,10 @@ def test_shipped_estimations_solve(path):
     sol = res.solution
     assert sol.status == "solved"
     assert sol.objective < 1e-8
-    assert res.result["inside_bounds"]
+    assert res.inside_bounds
     assert sol.constraint_violation < 1e-8
-    for name, v in res.result["parameters"].items():
-        lo, hi = res.result["bounds"][name]
+    for name, v in res.parameters_mm.items():
+        lo, hi = res.bounds_mm[name]
         assert lo - 1e-9 <= v <= hi + 1e-9
     # the fitted motion reproduces the reference: the kinematics agree with Pinocchio's assembly
     gs = res.fitted_motion.grood_suntay() - spec.reference.grood_suntay()
@@ -84,7 +84,7 @@ def test_identifiable_centre_is_recovered(spec20):
     res = solve_estimation(spec20)
     pub = read_parameter_table(ROOT / "data" / "ciszkiewicz2014_parameters.csv", "estimated20_mm")
     for n in ("a3_x", "a3_y", "a3_z", "a3f_x", "a3f_y", "a3f_z"):
-        assert abs(res.result["parameters"][n] - pub[n]) < 1e-6
+        assert abs(res.parameters_mm[n] - pub[n]) < 1e-6
 
 
 def test_multistart_reports_minima(spec20):
@@ -196,7 +196,7 @@ def test_walker_problem(shared_data, tmp_path):
     spec.multistart = MultiStart()
     res = solve_estimation(spec)
     assert res.solution.status == "solved"
-    assert res.result["inside_bounds"]
-    rms = res.result["rms_errors"]
+    assert res.inside_bounds
+    rms = res.solution.rms_errors
     assert set(rms) == {"grood_suntay.beta", "grood_suntay.gamma", "grood_suntay.px", "grood_suntay.py"}
     assert all(np.isfinite(v["value"]) for v in rms.values())

@@ -65,6 +65,7 @@ def _progress(quiet):
 def run_solve(args) -> int:
     from pathlib import Path
 
+    from ..api import solve
     from ..kinds.registry import load_problem
 
     lp = load_problem(args.problem)
@@ -72,24 +73,17 @@ def run_solve(args) -> int:
     progress, close = _progress(args.quiet)
     if not args.quiet:
         print(f"kneeopt solve: {lp.kind.name} problem {args.problem}", file=sys.stderr)
-    with folder as stage:
-        try:
-            report = lp.kind.run(lp.spec, stage, progress)
-        finally:
-            if close:
-                close()
-        if report.success:
-            from ..viz.problem_figures import write_problem_figures
-
-            report.files.extend(write_problem_figures(lp.kind.name, report.result, stage))
-        else:
-            folder.fail(f"the solve failed: {report.status}")
+    try:
+        report = solve(lp, progress=progress, folder=folder)
+    finally:
+        if close:
+            close()
     if not args.quiet:
         for line in report.lines:
             print(line)
         if report.success:
             for f in report.files:
-                print(f"wrote {folder.final(f)}")
+                print(f"wrote {f}")
     if not report.success:
         print(f"kneeopt solve: the solve failed: {report.status}; report in {folder.path / 'failed' / 'result.json'}, "
               f"earlier files in {folder.path} unchanged", file=sys.stderr)

@@ -1,22 +1,11 @@
 """Problem files (TOML) and the registry of problem kinds.
 
-A problem file is TOML with a top-level ``kind``; ``kneeopt solve FILE --out DIR`` reads it,
-looks the kind up here and lets the kind build, solve and write its outputs. Values a person
-types are in mm and degrees; keys are checked against what the kind accepts, and errors name
-the file, the key and what is valid (:class:`ProblemFileError`).
-
-How to add a problem kind
--------------------------
-1. Subclass :class:`ProblemKind` in a module of your own, with ``name = 'mykind'`` and two
-   methods: ``load(table, source)`` reads and validates the file (``table`` is a
-   :class:`Table`; use ``table.require``/``table.get``/``table.table`` and finish every table
-   with ``table.done()`` so unknown keys are refused) and returns any object describing the
-   problem; ``run(spec, out_dir, progress)`` builds the NLP (usually a
-   :class:`~kneeopt.nlp.problem.Problem` given to :func:`~kneeopt.nlp.problem.build_nlp` and
-   :func:`~kneeopt.nlp.problem.solve_nlp`), writes its files through :mod:`kneeopt.io.files`
-   (atomic) and returns a :class:`RunReport`.
-2. Register an instance with :func:`register_kind` at import time, and add the module's
-   dotted name to :data:`KIND_MODULES` so the CLI imports it.
+A problem file is TOML with a top-level ``kind``; :func:`kneeopt.solve` (and ``kneeopt solve FILE
+--out DIR``, which calls it) reads it, looks the kind up here and lets the kind build, solve and
+write its outputs. Values a person types are in mm and degrees; keys are checked against what
+the kind accepts, and errors name the file, the key and what is valid (:class:`ProblemFileError`).
+How to add a kind is in :mod:`kneeopt.kinds`. Every sub-package of :mod:`kneeopt.kinds` with a
+``kind`` module is a kind's room: importing that module registers the kind.
 """
 
 from __future__ import annotations
@@ -31,8 +20,16 @@ from pathlib import Path
 
 from ..errors import DataError
 
-#: modules that register problem kinds when imported
-KIND_MODULES = ["kneeopt.kinds.estimation", "kneeopt.kinds.knee4dof"]
+
+def kind_modules() -> list[str]:
+    """The modules that register problem kinds when imported: ``kneeopt.kinds.<room>.kind``, one per
+    sub-package of :mod:`kneeopt.kinds` that has a ``kind`` module."""
+    import pkgutil
+
+    here = Path(__file__).resolve().parent
+    return [f"{__package__}.{m.name}.kind" for m in sorted(pkgutil.iter_modules([str(here)]), key=lambda m: m.name)
+            if m.ispkg and (here / m.name / "kind.py").is_file()]
+
 
 _KINDS: dict = {}
 
@@ -171,7 +168,8 @@ class Table:
 @dataclass
 class RunReport:
     """What a kind's ``run`` returns: ``status`` ('solved' or the failure in words), the files
-    written, and lines for the terminal."""
+    written, lines for the terminal, and ``result``: the kind's typed result (a dataclass, e.g.
+    :class:`~kneeopt.kinds.estimation.EstimationResult`), which the views draw from."""
 
     status: str
     files: list = field(default_factory=list)
@@ -209,7 +207,7 @@ def register_kind(kind: ProblemKind) -> ProblemKind:
 
 
 def _import_kinds():
-    for m in KIND_MODULES:
+    for m in kind_modules():
         importlib.import_module(m)
 
 
@@ -255,9 +253,3 @@ def load_problem(path) -> LoadedProblem:
     spec = kind.load(t, t.source)
     t.done()
     return LoadedProblem(kind, spec, t.source)
-
-
-def run_problem(path, out_dir, progress=None) -> RunReport:
-    """Load, solve and write the outputs of a problem file (any registered kind)."""
-    lp = load_problem(path)
-    return lp.kind.run(lp.spec, Path(out_dir), progress)

@@ -5,8 +5,9 @@
   length, regularisation); how to add one is in its docstring.
 - :mod:`kneeopt.nlp.problem`: :class:`Problem`, :func:`build_nlp` (inspectable),
   :func:`solve_nlp` (IPOPT, seeded multi-start), named results.
-- :mod:`kneeopt.kinds.registry`: problem kinds read from TOML files; how to add one is in its
-  docstring.
+
+Generic: it knows no particular knee and no problem kind; the kinds that build on it (and
+their problem files) are in :mod:`kneeopt.kinds`.
 """
 
 from .problem import (

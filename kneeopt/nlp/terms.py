@@ -138,6 +138,20 @@ class GroodSuntayTerm(ResidualTerm):
         gs = self.reference.grood_suntay()
         return {k: gs[:, j] / _SCALE[GS_UNITS[k]] for j, k in enumerate(GS_QUANTITIES)}
 
+    def offset_variable_names(self) -> dict[str, str]:
+        """The auxiliary variables [mm] of a free offset by axis (``'x'``...): one per weighted translation."""
+        if self.translation_offset != "free":
+            return {}
+        return {k[1]: f"{self.name}.offset_{k[1]}" for k in ("px", "py", "pz") if k in self.weights}
+
+    def offset_mm(self, auxiliary: dict) -> np.ndarray | None:
+        """The fitted offset (3,) [mm] from a solution's ``auxiliary`` values (an unweighted axis: 0), or None
+        when the offset is fixed."""
+        names = self.offset_variable_names()
+        if not names:
+            return None
+        return np.array([float(auxiliary[names[a]]) if a in names else 0.0 for a in "xyz"])
+
     def build(self, ctx) -> TermOutput:
         idx = list(range(ctx.n_samples)) if self.samples is None else self.samples
         if len(idx) != len(self.reference):
@@ -146,8 +160,8 @@ class GroodSuntayTerm(ResidualTerm):
         offset = None
         if self.translation_offset == "free":
             b = self.offset_bound_mm
-            offset = {k: ctx.add_variable(f"{self.name}.offset_{k[1]}", -b, b, 0.0, "mm")
-                      for k in ("px", "py", "pz") if k in self.weights}
+            offset = {f"p{axis}": ctx.add_variable(name, -b, b, 0.0, "mm")
+                      for axis, name in self.offset_variable_names().items()}
         n = len(idx)
         residual, errors, units = [], {}, {}
         model = {k: [] for k in GS_QUANTITIES}

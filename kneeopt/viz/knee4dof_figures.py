@@ -77,23 +77,24 @@ def length_error_figure(flexion_rad, lengths: dict, prescribed: dict):
     return fig
 
 
-def write_knee4dof_figures(out: dict, out_dir) -> list[Path]:
-    """``pose_error.png``, ``ligament_lengths.png``, ``adjustment.png``, ``adjustment_error.png``."""
+def write_knee4dof_figures(res, out_dir) -> list[Path]:
+    """``pose_error.png``, ``ligament_lengths.png``, ``adjustment.png``, ``adjustment_error.png`` of a
+    :class:`~kneeopt.kinds.knee4dof.kind.Knee4dofResult`."""
     import matplotlib.pyplot as plt
 
     from ..io.files import atomic_save_figure
 
-    a = out["arrays"]
     out_dir = Path(out_dir)
+    flexion, prescribed = res.flexion, res.prescribed
+    before, after, gauss_newton = res.lengths_before, res.lengths_after, res.lengths_gauss_newton
     figs = {
-        "pose_error.png": pose_error_figure(a["errors"], a["flexion"]),
-        "ligament_lengths.png": ligament_length_figure(a["flexion"], {"start points": a["before"]},
+        "pose_error.png": pose_error_figure({"sequential": res.sequential.errors, "nlp": res.nlp.errors}, flexion),
+        "ligament_lengths.png": ligament_length_figure(flexion, {"start points": before},
                                                        title="ligament lengths along the reached poses (Fig. 6.12)"),
-        "adjustment.png": ligament_length_figure(a["flexion"], {"before": a["before"], "IPOPT": a["after"],
-                                                                "Gauss-Newton": a["gauss_newton"]}, a["prescribed"],
+        "adjustment.png": ligament_length_figure(flexion, {"before": before, "IPOPT": after,
+                                                           "Gauss-Newton": gauss_newton}, prescribed,
                                                  title="adjusted insertion points (Fig. 6.17)"),
-        "adjustment_error.png": length_error_figure(a["flexion"], {"IPOPT": a["after"], "Gauss-Newton": a["gauss_newton"]},
-                                                    a["prescribed"]),
+        "adjustment_error.png": length_error_figure(flexion, {"IPOPT": after, "Gauss-Newton": gauss_newton}, prescribed),
     }
     files = []
     for name, fig in figs.items():

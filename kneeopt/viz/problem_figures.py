@@ -1,8 +1,9 @@
 """The figures of each problem kind, drawn after a solve by the face (``kneeopt solve``, :func:`kneeopt.solve`).
 
-The NLP layer writes result files only; figures are views. A kind's figure writer takes the
-``result`` of its :class:`~kneeopt.kinds.registry.RunReport` and the output folder, and returns
-the paths it wrote. A kind without a writer here simply has no figures.
+The kinds write result files only; figures are views. A kind's figure writer takes the typed
+``result`` of its :class:`~kneeopt.kinds.registry.RunReport` (it reads the result's fields,
+never names of NLP variables) and the output folder, and returns the paths it wrote. A kind
+without a writer here simply has no figures.
 """
 
 from __future__ import annotations
@@ -29,12 +30,11 @@ def _dense_fit(res, n: int = 121):
 
 
 def _estimation(res, out_dir: Path) -> list[Path]:
-    from ..kinds.estimation.kind import translation_offset_mm
     from .nlp_figures import save_fit_figure
 
     return [save_fit_figure(res.fitted_motion, res.spec.reference, out_dir / "fit.png",
                             title=f"{res.spec.name}: fitted (solid) vs reference (dots)",
-                            offset_mm=translation_offset_mm(res), dense=_dense_fit(res))]
+                            offset_mm=res.translation_offset_mm, dense=_dense_fit(res))]
 
 
 def _knee4dof(out, out_dir: Path) -> list[Path]:

@@ -1,23 +1,26 @@
 """Problem kind 'estimation': a mechanism's parameters fitted to a reference motion (seed 000 Eq. 2.23).
 
-:mod:`.kind` holds the file spec, the stages, the typed result and its writer;
-:mod:`.sensitivity` the parameter sensitivity of an estimation problem (Eq. 2.21-2.22).
+- :mod:`.spec`: the file format and its reading, one function per table (:class:`EstimationSpec`).
+- :mod:`.kind`: the stages (start configurations, the NLP, the solve), the typed
+  :class:`EstimationResult`, its writer and the registered kind.
+- :mod:`.sensitivity`: the parameter sensitivity of an estimation problem (Eq. 2.21-2.22).
 """
 
 from .kind import (
+    CompareDistance,
     EstimationKind,
     EstimationResult,
-    EstimationSpec,
     estimation_problem,
+    estimation_result,
     fitted_motion,
     initial_configurations,
     load_estimation,
-    read_parameter_table,
-    read_reference_table,
+    result_json,
     solve_estimation,
     write_estimation,
 )
+from .spec import EstimationSpec, load_estimation_table, read_parameter_table, read_reference_table
 
-__all__ = ["EstimationKind", "EstimationResult", "EstimationSpec", "estimation_problem", "fitted_motion",
-           "initial_configurations", "load_estimation", "read_parameter_table", "read_reference_table",
-           "solve_estimation", "write_estimation"]
+__all__ = ["CompareDistance", "EstimationKind", "EstimationResult", "EstimationSpec", "estimation_problem",
+           "estimation_result", "fitted_motion", "initial_configurations", "load_estimation", "load_estimation_table",
+           "read_parameter_table", "read_reference_table", "result_json", "solve_estimation", "write_estimation"]

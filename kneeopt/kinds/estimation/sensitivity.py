@@ -28,7 +28,8 @@ from ...nlp.expressions import anatomical_grood_suntay, closure_expression, driv
 from ...nlp.terms import GS_UNITS
 from ...nlp.twin import CasadiTwin
 from ...units import DEG, MM, to_display
-from .kind import EstimationSpec, initial_configurations
+from .kind import initial_configurations
+from .spec import EstimationSpec
 
 _SCALE = {"deg": DEG, "mm": MM}
 

@@ -10,5 +10,3 @@
 - :mod:`.nlp`: the closest-pose and adjustment NLPs on :mod:`kneeopt.nlp`.
 - :mod:`.kind`: the problem kind 'knee4dof' (file spec, stages, typed result, writer).
 """
-
-from . import kind  # noqa: F401  registers the kind

@@ -1,127 +1,136 @@
-
 """Problem kind 'knee4dof': the 4-DoF knee of seed 001 in a measured workspace.
 
-Stages, one function each: read the workspace, place the model in it, closest reachable poses
-(sequential and NLP), flexion per pose, prescribed lengths, insertion-point adjustment (IPOPT and
-the thesis's Gauss-Newton), multi-start per ligament; then the result and its files.
+Stages, one function each, composed by :func:`run_knee4dof`: :func:`read_workspace_poses`,
+:func:`place_in_workspace` (Eq. 6.10-6.15), :func:`closest_poses` (the sequential procedure and
+the NLP, 6.3.2), :func:`flexion_per_pose`, :func:`prescribed_lengths` (Table 6.5 or the
+workspace's columns), :func:`adjust_insertions` (IPOPT, 6.5), :func:`gauss_newton_baseline`
+(the thesis's own method), :func:`starts_per_ligament` (Appendix C's convexity claim). The typed
+:class:`Knee4dofResult` is written by :func:`result_json` and :func:`write_knee4dof`; its figures
+are drawn by :mod:`kneeopt.viz.knee4dof_figures`. The file format is in :mod:`.spec`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+import warnings
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ...errors import KneeoptError
 from ...motion import Motion
-from ...nlp.problem import MultiStart, SolverOptions
+from ...nlp.problem import NLPSolution
 from ...units import DEG, MM
 from ..registry import ProblemFileError, ProblemKind, RunReport, Table, register_kind
-from .model import LIGAMENTS, Insertions
+from ..settings import solver_options_of
+from .closest import PoseErrors, pose_errors, sequential_closest
+from .dh import rrpp_poses
+from .ligaments import GaussNewtonResult, all_lengths, gauss_newton_adjust
+from .model import LIGAMENTS, Insertions, insertions_of, table_6_5
 from .nlp import core_mechanism, pose_term_cost, solve_adjustment, solve_closest_pose
+from .spec import Knee4DofSpec, load_knee4dof_table
 
-WORKSPACE_FORMATS = ("sto", "csv", "synthetic")
-FLEXION_SOURCES = ("jam", "theta1", "driver")
-PRESCRIBED = ("table_6_5", "workspace_columns")
+# --------------------------------------------------------------------------- the typed result
+
+
+@dataclass(frozen=True)
+class WorkspacePoses:
+    """The measured workspace: ``T_A_pattern`` (n, 4, 4) [m], measured flexion (n,) [rad] or None,
+    length columns ``{lig: (n,) [m]}`` or None, and notes for result.json."""
+
+    poses: np.ndarray
+    flexion: np.ndarray | None
+    length_columns: dict | None
+    notes: dict
+
+
+@dataclass(frozen=True)
+class ClosestPoseMethod:
+    """One method's closest reachable poses: ``q`` (n, 4) (theta1, theta2 [rad], p1, p2 [m]), the poses
+    ``T_femur_tibia`` (n, 4, 4) [m], their errors against the goals, and the NLP's cost per pose (n,)."""
+
+    q: np.ndarray
+    poses: np.ndarray
+    errors: PoseErrors
+    cost: np.ndarray
+
+
+@dataclass(frozen=True)
+class LigamentStarts:
+    """The multi-start of one ligament's adjustment alone."""
+
+    starts: int
+    solved: int
+    distinct_minima: int
+    objective_min: float | None
+    objective_max: float | None
 
 
 @dataclass
-class Knee4DofSpec:
-    """A 'knee4dof' problem file, validated (see ``docs_rrpp.md`` for the keys)."""
+class Knee4dofResult:
+    """A run of a 'knee4dof' problem.
 
-    name: str
-    source: Path
-    mechanism: object
-    workspace: dict
+    Attributes
+    ----------
+    spec : Knee4DofSpec
+    status : str
+        'solved' or the failure in words.
+    goals : (n, 4, 4) array
+        Goal poses ``T_femur_tibia`` [m] after placement.
+    placement : dict
+        How the model was placed (mm, deg), as written to result.json.
+    sequential, nlp : ClosestPoseMethod
+        The thesis's sequential procedure and the NLP.
+    nlp_worse_than_sequential_at : list[int]
+        Poses where the NLP's cost exceeds the sequential start's.
+    pose_solution, adjustment_solution : NLPSolution
+    flexion : (n,) array [rad]
+    prescribed : dict[str, (n,) array]
+        Prescribed lengths L* [m] per ligament.
+    start, adjusted : Insertions
+        Insertion points before and after the IPOPT adjustment.
+    lengths_before, lengths_after, lengths_gauss_newton : dict[str, (n,) array]
+        Ligament lengths [m] along the reached poses.
+    gauss_newton : dict[str, GaussNewtonResult]
+    gauss_newton_time_s : float
+    starts_per_ligament : dict[str, LigamentStarts]
+        Empty without ``[multistart]``.
+    workspace_notes : dict
+    """
+
+    spec: Knee4DofSpec
+    status: str
+    goals: np.ndarray
     placement: dict
-    closest: dict
-    adjustment: dict
-    options: SolverOptions
-    multistart: MultiStart
-    notes: dict = field(default_factory=dict)
+    sequential: ClosestPoseMethod
+    nlp: ClosestPoseMethod
+    nlp_worse_than_sequential_at: list
+    pose_solution: NLPSolution
+    flexion: np.ndarray
+    prescribed: dict
+    start: Insertions
+    adjusted: Insertions
+    adjustment_solution: NLPSolution
+    lengths_before: dict
+    lengths_after: dict
+    gauss_newton: dict
+    lengths_gauss_newton: dict
+    gauss_newton_time_s: float
+    starts_per_ligament: dict
+    workspace_notes: dict
+
+    @property
+    def anatomy(self):
+        return self.spec.mechanism.anatomy
+
+    def reached_motion(self) -> Motion:
+        """The NLP's reached poses ``T_femur_tibia`` with flexion as driver."""
+        an = self.anatomy
+        return Motion(self.nlp.poses, driver=self.flexion, driver_name="flexion", driver_unit="rad",
+                      fixed_frame=an.femur if an else "femur", moving_frame=an.tibia if an else "tibia", anatomy=an)
 
 
-def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
-    """Read and validate a 'knee4dof' problem file."""
-    from ...model import load_mechanism
-
-    name = t.get("name", str, Path(source).stem)
-    mpath = t.path_value("mechanism")
-    try:
-        mech = load_mechanism(mpath)
-    except KneeoptError as exc:
-        raise ProblemFileError(f"{source}: key 'mechanism': {exc}") from None
-    missing = [p for lig in LIGAMENTS for p in (f"A_{lig}", f"B_{lig}") if p not in [q.name for q in mech.points]]
-    if missing or "theta1_origin_y" not in mech.parameters:
-        t.fail("mechanism", f"not a 4-DoF knee of seed 001 (needs the RRPP chain and points A_<lig>, B_<lig>); "
-                            f"missing: {', '.join(missing) or 'theta1'}")
-    wt = t.table("workspace", required=True)
-    ws = {"format": wt.require("format", str, choices=WORKSPACE_FORMATS)}
-    if ws["format"] == "synthetic":
-        ws["poses"] = wt.integer("poses", 21, minimum=3, maximum=100_000)
-    else:
-        ws["file"] = wt.path_value("file")
-    if ws["format"] == "sto":
-        ws["fixed_body"] = wt.require("fixed_body", str)
-        ws["moving_body"] = wt.require("moving_body", str)
-        ws["pattern_offset_mm"] = wt.numbers("pattern_offset_mm", [0.0, 0.0, 0.0])
-        if len(ws["pattern_offset_mm"]) != 3:
-            wt.fail("pattern_offset_mm", "must hold 3 numbers (x, y, z in the moving body's frame, mm)")
-    ws["flexion"] = wt.get("flexion", str, "theta1", choices=FLEXION_SOURCES)
-    ws["flexion_offset_deg"] = wt.number("flexion_offset_deg", 0.0)
-    wt.done()
-    pt = t.table("placement", required=True)
-    pl = {"method": pt.require("method", str, choices=["fit", "given"])}
-    if pl["method"] == "fit":
-        ref = pt.get("reference", (int, str), 0)
-        if isinstance(ref, str) and ref != "min_flexion":
-            pt.fail("reference", f"'{ref}' is not valid; valid: a pose index or 'min_flexion'")
-        pl["reference"] = ref
-        pl["check_planar"] = pt.number("planar_limit", 0.5, minimum=0.0)
-    else:
-        for k in ("femur_xyz_mm", "femur_rpy_deg", "pattern_xyz_mm", "pattern_rpy_deg"):
-            v = pt.numbers(k)
-            if len(v) != 3:
-                pt.fail(k, "must hold 3 numbers")
-            pl[k] = v
-    pt.done()
-    ct = t.table("closest")
-    closest = {"w_rot_per_deg": ct.number("w_rot_per_deg", 1.0, minimum=0.0),
-               "w_pos_per_mm": ct.number("w_pos_per_mm", 1.0, minimum=0.0),
-               "axis": ct.get("sequential_axis", str, "x", choices=["x", "z"])}
-    if closest["w_rot_per_deg"] == 0 and closest["w_pos_per_mm"] == 0:
-        ct.fail("w_rot_per_deg", "w_rot_per_deg and w_pos_per_mm are both 0: the closest pose has nothing to fit")
-    ct.done()
-    at = t.table("adjustment")
-    adj = {"prescribed": at.get("prescribed", str, "table_6_5", choices=PRESCRIBED),
-           "bound_mm": at.number("bound_mm", 20.0, minimum=0.0),
-           "regularisation": at.number("regularisation", 0.0, minimum=0.0),
-           "weight_per_mm": at.number("weight_per_mm", 1.0, minimum=0.0)}
-    for k in ("bound_mm", "weight_per_mm"):
-        if adj[k] <= 0:
-            at.fail(k, f"{adj[k]:g} leaves the adjustment nothing to fit; give a positive number")
-    if adj["prescribed"] == "workspace_columns" and ws["format"] == "sto":
-        at.fail("prescribed", "an .sto workspace has no length columns; use 'table_6_5'")
-    at.done()
-    st = t.table("solver")
-    d = SolverOptions(tol=1e-10)
-    extra = {}
-    if "mu_strategy" in st:
-        extra["mu_strategy"] = st.get("mu_strategy", str, choices=["monotone", "adaptive"])
-    if "nlp_scaling_method" in st:
-        extra["nlp_scaling_method"] = st.get("nlp_scaling_method", str, choices=["gradient-based", "none"])
-    options = SolverOptions(max_iter=st.integer("max_iter", d.max_iter, minimum=0), tol=st.number("tol", d.tol, minimum=0.0),
-                            print_level=st.integer("print_level", 0, minimum=0, maximum=12), extra=extra)
-    st.done()
-    mt = t.table("multistart")
-    ms = MultiStart(starts=mt.integer("starts", 0, minimum=0, maximum=100_000), seed=mt.integer("seed", 0, minimum=0),
-                    spread=mt.number("spread", 1.0, minimum=0.0, maximum=1.0), tol_mm=mt.number("tol_mm", 1e-3, minimum=0.0))
-    mt.done()
-    nt = t.table("notes")
-    nt.take_all()
-    notes = {k: nt.get(k, str) for k in nt.keys()}
-    return Knee4DofSpec(name, Path(source), mech, ws, pl, closest, adj, options, ms, notes)
+# --------------------------------------------------------------------------- stages
 
 
 def _jam_flexion(poses: np.ndarray) -> np.ndarray:
@@ -138,194 +147,222 @@ def _read_length_columns(path: Path) -> dict:
                                 "'workspace_columns')") * MM for lig in LIGAMENTS}
 
 
-def prepare_workspace(spec: Knee4DofSpec):
-    """Workspace poses ``T_A_pattern`` (n, 4, 4), measured flexion (n,) or None, length columns or None, notes."""
+def read_workspace_poses(spec: Knee4DofSpec) -> WorkspacePoses:
+    """The workspace poses ``T_A_pattern``: generated, from a motion CSV, or from an OpenSim .sto."""
     from ...io.sto import read_sto_motion
     from .placement import pattern_poses
     from .synthetic import synthetic_workspace
 
     ws = spec.workspace
-    notes = {}
-    if ws["format"] == "synthetic":
-        sw = synthetic_workspace(ws["poses"])
-        return sw.workspace.poses, sw.flexion, sw.lengths, {"generated": "kneeopt.kinds.knee4dof.synthetic"}
-    if ws["format"] == "csv":
-        m = Motion.from_csv(ws["file"])
-        cols = _read_length_columns(ws["file"]) if spec.adjustment["prescribed"] == "workspace_columns" else None
-        return m.poses, m.driver, cols, {"file": str(ws["file"])}
-    import warnings
-
+    if ws.format == "synthetic":
+        sw = synthetic_workspace(ws.poses)
+        return WorkspacePoses(sw.workspace.poses, sw.flexion, sw.lengths, {"generated": "kneeopt.kinds.knee4dof.synthetic"})
+    if ws.format == "csv":
+        m = Motion.from_csv(ws.file)
+        cols = _read_length_columns(ws.file) if spec.adjustment.prescribed == "workspace_columns" else None
+        return WorkspacePoses(m.poses, m.driver, cols, {"file": str(ws.file)})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        m = read_sto_motion(ws["file"], ws["fixed_body"], ws["moving_body"])
-    notes["file"] = str(ws["file"])
-    notes["warnings"] = [str(w.message) for w in caught]
+        m = read_sto_motion(ws.file, ws.fixed_body, ws.moving_body)
     for w in caught:
         warnings.warn(w.message, w.category, stacklevel=2)
-    flex = _jam_flexion(m.poses)
-    return pattern_poses(m.poses, np.array(ws["pattern_offset_mm"]) * MM), flex, None, notes
+    notes = {"file": str(ws.file), "warnings": [str(w.message) for w in caught]}
+    return WorkspacePoses(pattern_poses(m.poses, np.array(ws.pattern_offset_mm) * MM), _jam_flexion(m.poses), None, notes)
 
 
-def run_knee4dof(spec: Knee4DofSpec, progress=None) -> dict:
-    """The whole pipeline: placement, closest poses (sequential, NLP), lengths, adjustment (IPOPT, Gauss-Newton)."""
-    import time
-    import warnings
-
-    from .closest import pose_errors, sequential_closest
-    from .dh import rrpp_poses
-    from .ligaments import all_lengths, gauss_newton_adjust
-    from .model import insertions_of, table_6_5
-    from .placement import place_model
-    from .synthetic import pose_from_display
-
-    mech = spec.mechanism
-    r = mech.value("theta1_origin_y")
-    W, flex_meas, columns, wnotes = prepare_workspace(spec)
+def place_in_workspace(spec: Knee4DofSpec, workspace: WorkspacePoses) -> tuple[np.ndarray, dict]:
+    """Goal poses ``T_femur_tibia`` (n, 4, 4) of the workspace and the placement (display units)."""
     pl = spec.placement
-    placement_info = {"method": pl["method"]}
-    if pl["method"] == "fit":
-        ref = pl["reference"]
+    info = {"method": pl.method}
+    W = workspace.poses
+    if pl.method == "fit":
+        from .placement import place_model
+
+        ref = pl.reference
         if ref == "min_flexion":
-            if flex_meas is None:
+            if workspace.flexion is None:
                 raise ProblemFileError(f"{spec.source}: key 'placement.reference': 'min_flexion' needs a measured "
                                        f"flexion (an .sto workspace or a CSV with driver_deg)")
-            ref = int(np.argmin(flex_meas))
+            ref = int(np.argmin(workspace.flexion))
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            placed = place_model(W, r, reference=int(ref), limits={"planar": pl["check_planar"]})
+            placed = place_model(W, spec.mechanism.value("theta1_origin_y"), reference=int(ref),
+                                 limits={"planar": pl.planar_limit})
         for w in caught:
             warnings.warn(w.message, w.category, stacklevel=2)
-        goals = placed.goals(W)
-        placement_info.update(placed.to_display())
-    else:
-        from ...kinematics.spatial import inverse_pose
+        info.update(placed.to_display())
+        return placed.goals(W), info
+    from ...kinematics.spatial import inverse_pose
+    from .synthetic import pose_from_display
 
-        T_A_f = pose_from_display(pl["femur_xyz_mm"], pl["femur_rpy_deg"])
-        T_t_B = pose_from_display(pl["pattern_xyz_mm"], pl["pattern_rpy_deg"])
-        goals = inverse_pose(T_A_f) @ W @ inverse_pose(T_t_B)
-        placement_info.update({"T_A_femur": T_A_f.tolist(), "T_tibia_pattern": T_t_B.tolist()})
-    n = len(goals)
-    # ---- closest reachable poses
-    wr, wp = spec.closest["w_rot_per_deg"], spec.closest["w_pos_per_mm"]
-    seq = sequential_closest(goals, r, axis=spec.closest["axis"])
-    core = core_mechanism(insertions_of(mech), radius=r)
-    q_nlp, sol_pose = solve_closest_pose(core, goals, seq.q, wr, wp, spec.options)
+    T_A_femur = pose_from_display(list(pl.femur_xyz_mm), list(pl.femur_rpy_deg))
+    T_tibia_pattern = pose_from_display(list(pl.pattern_xyz_mm), list(pl.pattern_rpy_deg))
+    info.update({"T_A_femur": T_A_femur.tolist(), "T_tibia_pattern": T_tibia_pattern.tolist()})
+    return inverse_pose(T_A_femur) @ W @ inverse_pose(T_tibia_pattern), info
+
+
+def closest_poses(spec: Knee4DofSpec, core, goals: np.ndarray):
+    """The closest reachable poses by the sequential procedure and by the NLP started from it:
+    ``(sequential, nlp, NLPSolution)``."""
+    r = spec.mechanism.value("theta1_origin_y")
+    wr, wp = spec.closest.w_rot_per_deg, spec.closest.w_pos_per_mm
+    seq = sequential_closest(goals, r, axis=spec.closest.sequential_axis)
+    q_nlp, sol = solve_closest_pose(core, goals, seq.q, wr, wp, spec.options)
     T_nlp = rrpp_poses(q_nlp, r)
-    errs = {"sequential": pose_errors(seq.poses, goals), "nlp": pose_errors(T_nlp, goals)}
-    costs = {"sequential": pose_term_cost(seq.poses, goals, wr, wp), "nlp": pose_term_cost(T_nlp, goals, wr, wp)}
+    sequential = ClosestPoseMethod(seq.q, seq.poses, pose_errors(seq.poses, goals), pose_term_cost(seq.poses, goals, wr, wp))
+    nlp = ClosestPoseMethod(q_nlp, T_nlp, pose_errors(T_nlp, goals), pose_term_cost(T_nlp, goals, wr, wp))
+    return sequential, nlp, sol
+
+
+def flexion_per_pose(spec: Knee4DofSpec, workspace: WorkspacePoses, q_nlp: np.ndarray) -> np.ndarray:
+    """Flexion [rad] per pose: the reached theta1, or the workspace's measured flexion, plus the offset."""
+    src = spec.workspace.flexion
+    offset = spec.workspace.flexion_offset_deg * DEG
+    if src == "theta1":
+        return q_nlp[:, 0] + offset
+    if workspace.flexion is None:
+        raise ProblemFileError(f"{spec.source}: key 'workspace.flexion': '{src}' needs a measured flexion")
+    return workspace.flexion + offset
+
+
+def prescribed_lengths(spec: Knee4DofSpec, workspace: WorkspacePoses, flexion: np.ndarray) -> dict:
+    """Prescribed lengths L* [m] per ligament: the workspace's columns, or Table 6.5 at ``flexion``."""
+    if spec.adjustment.prescribed == "workspace_columns":
+        return workspace.length_columns
+    curves = table_6_5()
+    return {lig: curves.length(lig, flexion) for lig in LIGAMENTS}
+
+
+def adjust_insertions(spec: Knee4DofSpec, core, q: np.ndarray, prescribed: dict, multistart=None):
+    """IPOPT's adjustment of the insertion points of the ligaments in ``prescribed`` (one NLP)."""
+    adj = spec.adjustment
+    return solve_adjustment(core, q, prescribed, bound_mm=adj.bound_mm, regularisation=adj.regularisation,
+                            weight=adj.weight_per_mm, options=spec.options, multistart=multistart)
+
+
+def gauss_newton_baseline(poses: np.ndarray, prescribed: dict, start: Insertions) -> tuple[dict, float]:
+    """The thesis's Gauss-Newton (unbounded) per ligament, and its wall time [s]."""
+    t0 = time.perf_counter()
+    gn = {lig: gauss_newton_adjust(poses, prescribed[lig], start.femur[lig], start.tibia[lig]) for lig in LIGAMENTS}
+    return gn, time.perf_counter() - t0
+
+
+def starts_per_ligament(spec: Knee4DofSpec, core, q: np.ndarray, prescribed: dict) -> dict:
+    """Each ligament's adjustment alone from ``[multistart]`` starts (empty without starts)."""
+    out = {}
+    if spec.multistart.starts <= 0:
+        return out
+    for lig in LIGAMENTS:
+        _, s = adjust_insertions(spec, core, q, {lig: prescribed[lig]}, multistart=spec.multistart)
+        objs = [st.objective for st in s.starts if st.status == "solved"]
+        out[lig] = LigamentStarts(len(s.starts), len(objs), s.distinct_minima, float(min(objs)) if objs else None,
+                                  float(max(objs)) if objs else None)
+    return out
+
+
+def overall_status(pose_sol: NLPSolution, adj_sol: NLPSolution, worse_at: list) -> str:
+    """'solved' when both NLPs succeeded. A closest-pose NLP whose start is already exact (cost ~ 0) stops
+    with 'search direction becomes too small': that is success when no pose got worse than its start."""
+    pose_ok = pose_sol.success or (not worse_at and pose_sol.status in ("search direction becomes too small",
+                                                                        "solved to acceptable level"))
+    adj_ok = adj_sol.success or adj_sol.status == "solved to acceptable level"
+    if pose_ok and adj_ok:
+        return "solved"
+    return pose_sol.status if not pose_ok else adj_sol.status
+
+
+def run_knee4dof(spec: Knee4DofSpec, progress=None) -> Knee4dofResult:
+    """The whole pipeline, one stage after another (see the module docstring)."""
+    workspace = read_workspace_poses(spec)
+    goals, placement = place_in_workspace(spec, workspace)
+    start = insertions_of(spec.mechanism)
+    core = core_mechanism(start, radius=spec.mechanism.value("theta1_origin_y"))
+    sequential, nlp, pose_sol = closest_poses(spec, core, goals)
+    worse_at = [int(i) for i in np.flatnonzero(nlp.cost > sequential.cost * (1 + 1e-9) + 1e-12)]
     if progress:
         progress(1, 3)
-    # ---- flexion per pose and prescribed curves
-    src = spec.workspace["flexion"]
-    if src == "theta1":
-        flex = q_nlp[:, 0] + spec.workspace["flexion_offset_deg"] * DEG
-    else:
-        if flex_meas is None:
-            raise ProblemFileError(f"{spec.source}: key 'workspace.flexion': '{src}' needs a measured flexion")
-        flex = flex_meas + spec.workspace["flexion_offset_deg"] * DEG
-    if spec.adjustment["prescribed"] == "workspace_columns":
-        prescribed = columns
-    else:
-        curves = table_6_5()
-        prescribed = {lig: curves.length(lig, flex) for lig in LIGAMENTS}
-    start = insertions_of(mech)
-    before = all_lengths(T_nlp, start)
-    # ---- adjustment: IPOPT on the layer, all four ligaments in one NLP
-    adj = spec.adjustment
-    ins_ipopt, sol_adj = solve_adjustment(core, q_nlp, prescribed, bound_mm=adj["bound_mm"],
-                                          regularisation=adj["regularisation"], weight=adj["weight_per_mm"],
-                                          options=spec.options)
-    after = all_lengths(T_nlp, ins_ipopt)
+    flexion = flexion_per_pose(spec, workspace, nlp.q)
+    prescribed = prescribed_lengths(spec, workspace, flexion)
+    adjusted, adj_sol = adjust_insertions(spec, core, nlp.q, prescribed)
     if progress:
         progress(2, 3)
-    # ---- the thesis's Gauss-Newton beside it (unbounded)
-    t0 = time.perf_counter()
-    gn = {lig: gauss_newton_adjust(T_nlp, prescribed[lig], start.femur[lig], start.tibia[lig]) for lig in LIGAMENTS}
-    gn_time = time.perf_counter() - t0
-    # ---- multi-start per ligament (Appendix C's convexity claim)
-    convexity = {}
-    if spec.multistart.starts > 0:
-        for lig in LIGAMENTS:
-            _, s = solve_adjustment(core, q_nlp, {lig: prescribed[lig]}, bound_mm=adj["bound_mm"],
-                                    regularisation=adj["regularisation"], weight=adj["weight_per_mm"],
-                                    options=spec.options, multistart=spec.multistart)
-            objs = [st.objective for st in s.starts if st.status == "solved"]
-            convexity[lig] = {"starts": len(s.starts), "solved": len(objs), "distinct_minima": s.distinct_minima,
-                              "objective_min": float(min(objs)) if objs else None,
-                              "objective_max": float(max(objs)) if objs else None}
+    gn, gn_time = gauss_newton_baseline(nlp.poses, prescribed, start)
+    starts = starts_per_ligament(spec, core, nlp.q, prescribed)
     if progress:
         progress(3, 3)
+    gn_points = Insertions({k: gn[k].femur_point for k in LIGAMENTS}, {k: gn[k].tibia_point for k in LIGAMENTS})
+    return Knee4dofResult(
+        spec=spec, status=overall_status(pose_sol, adj_sol, worse_at), goals=goals, placement=placement,
+        sequential=sequential, nlp=nlp, nlp_worse_than_sequential_at=worse_at, pose_solution=pose_sol, flexion=flexion,
+        prescribed=prescribed, start=start, adjusted=adjusted, adjustment_solution=adj_sol,
+        lengths_before=all_lengths(nlp.poses, start), lengths_after=all_lengths(nlp.poses, adjusted), gauss_newton=gn,
+        lengths_gauss_newton=all_lengths(nlp.poses, gn_points), gauss_newton_time_s=gn_time,
+        starts_per_ligament=starts, workspace_notes=workspace.notes)
 
-    def rms(a, b):
-        return float(np.sqrt(np.mean((a - b) ** 2)) / MM)
 
-    ligaments = {}
-    for lig in LIGAMENTS:
-        ligaments[lig] = {
-            "rms_before_mm": rms(before[lig], prescribed[lig]),
-            "rms_after_mm": rms(after[lig], prescribed[lig]),
-            "femur_point_mm": (ins_ipopt.femur[lig] / MM).tolist(),
-            "tibia_point_mm": (ins_ipopt.tibia[lig] / MM).tolist(),
-            "start_femur_point_mm": (start.femur[lig] / MM).tolist(),
-            "start_tibia_point_mm": (start.tibia[lig] / MM).tolist(),
-            "gauss_newton": {"rms_mm": gn[lig].rms / MM, "iterations": gn[lig].iterations,
-                             "converged": gn[lig].converged, "femur_point_mm": (gn[lig].femur_point / MM).tolist(),
-                             "tibia_point_mm": (gn[lig].tibia_point / MM).tolist()},
-        }
-    pose_error = {}
-    for k, e in errs.items():
-        pose_error[k] = dict(e.summary(), nlp_metric_total=float(costs[k].sum()))
-    pose_error["nlp"]["worse_than_sequential_at"] = [int(i) for i in np.flatnonzero(
-        costs["nlp"] > costs["sequential"] * (1 + 1e-9) + 1e-12)]
-    pose_error["weights"] = {"w_rot_per_deg": wr, "w_pos_per_mm": wp,
-                             "rotation_error": "vee(R_goal^T R - R^T R_goal) / 2 [deg], tibia frame",
-                             "position_error": "origin difference [mm], femur frame"}
-    # a closest-pose NLP whose start is already exact (cost ~ 0) stops with 'search direction becomes too small':
-    # that is success when no pose got worse than its sequential start
-    pose_ok = sol_pose.success or (not pose_error["nlp"]["worse_than_sequential_at"]
-                                   and sol_pose.status in ("search direction becomes too small", "solved to acceptable level"))
-    adj_ok = sol_adj.success or sol_adj.status == "solved to acceptable level"
-    status = "solved" if pose_ok and adj_ok else (sol_pose.status if not pose_ok else sol_adj.status)
-    result = {
-        "kind": "knee4dof", "name": spec.name, "problem_file": str(spec.source), "status": status,
-        "objective": sol_adj.objective, "iterations": sol_adj.iterations,
-        "solve_time_s": sol_pose.solve_time_s + sol_adj.solve_time_s,
-        "build_time_s": sol_pose.build_time_s + sol_adj.build_time_s,
-        "constraint_violation": max(sol_pose.constraint_violation, sol_adj.constraint_violation),
-        "parameters": {k: v / MM for k, v in sol_adj.parameters.items()},
-        "initial_parameters": {k: v / MM for k, v in sol_adj.initial_parameters.items()},
-        "parameter_unit": "mm", "rms_errors": sol_adj.rms_errors, "samples": n,
-        "closest_pose_nlp": {"status": sol_pose.status, "objective": sol_pose.objective,
-                             "iterations": sol_pose.iterations, "solve_time_s": sol_pose.solve_time_s,
-                             "build_time_s": sol_pose.build_time_s},
-        "adjustment_nlp": {"status": sol_adj.status, "objective": sol_adj.objective, "iterations": sol_adj.iterations,
-                           "solve_time_s": sol_adj.solve_time_s, "build_time_s": sol_adj.build_time_s,
-                           "bound_mm": adj["bound_mm"], "regularisation": adj["regularisation"]},
-        "gauss_newton_time_s": gn_time,
-        "pose_error": pose_error, "ligaments": ligaments, "placement": placement_info,
-        "flexion_source": src, "flexion_deg": (flex / DEG).tolist(), "prescribed": adj["prescribed"],
-        "workspace": wnotes, "notes": spec.notes,
+# --------------------------------------------------------------------------- the writer
+
+
+def _rms_mm(a, b) -> float:
+    return float(np.sqrt(np.mean((a - b) ** 2)) / MM)
+
+
+def _ligament_json(res: Knee4dofResult, lig: str) -> dict:
+    gn: GaussNewtonResult = res.gauss_newton[lig]
+    return {
+        "rms_before_mm": _rms_mm(res.lengths_before[lig], res.prescribed[lig]),
+        "rms_after_mm": _rms_mm(res.lengths_after[lig], res.prescribed[lig]),
+        "femur_point_mm": (res.adjusted.femur[lig] / MM).tolist(),
+        "tibia_point_mm": (res.adjusted.tibia[lig] / MM).tolist(),
+        "start_femur_point_mm": (res.start.femur[lig] / MM).tolist(),
+        "start_tibia_point_mm": (res.start.tibia[lig] / MM).tolist(),
+        "gauss_newton": {"rms_mm": gn.rms / MM, "iterations": gn.iterations, "converged": gn.converged,
+                         "femur_point_mm": (gn.femur_point / MM).tolist(), "tibia_point_mm": (gn.tibia_point / MM).tolist()},
     }
-    if convexity:
-        result["convexity"] = convexity
-    arrays = {"goals": goals, "q_sequential": seq.q, "q_nlp": q_nlp, "T_sequential": seq.poses, "T_nlp": T_nlp,
-              "errors": errs, "costs": costs, "flexion": flex, "prescribed": prescribed, "before": before,
-              "after": after, "anatomy": mech.anatomy, "gauss_newton": {lig: all_lengths(T_nlp, Insertions(
-                  {k: gn[k].femur_point for k in LIGAMENTS}, {k: gn[k].tibia_point for k in LIGAMENTS}))[lig]
-                  for lig in LIGAMENTS}}
-    return {"result": result, "arrays": arrays}
 
 
-def write_knee4dof(out: dict, out_dir) -> list:
-    """Write ``result.json``, ``closest_poses.csv``, ``ligament_lengths.csv``, ``reached_motion.csv`` and figures."""
+def _pose_error_json(res: Knee4dofResult) -> dict:
+    out = {m: dict(method.errors.summary(), nlp_metric_total=float(method.cost.sum()))
+           for m, method in (("sequential", res.sequential), ("nlp", res.nlp))}
+    out["nlp"]["worse_than_sequential_at"] = list(res.nlp_worse_than_sequential_at)
+    out["weights"] = {"w_rot_per_deg": res.spec.closest.w_rot_per_deg, "w_pos_per_mm": res.spec.closest.w_pos_per_mm,
+                      "rotation_error": "vee(R_goal^T R - R^T R_goal) / 2 [deg], tibia frame",
+                      "position_error": "origin difference [mm], femur frame"}
+    return out
+
+
+def result_json(res: Knee4dofResult) -> dict:
+    """The content of ``result.json``."""
+    spec, sp, sa = res.spec, res.pose_solution, res.adjustment_solution
+    out = {
+        "kind": "knee4dof", "name": spec.name, "problem_file": str(spec.source), "status": res.status,
+        "objective": sa.objective, "iterations": sa.iterations,
+        "solve_time_s": sp.solve_time_s + sa.solve_time_s,
+        "build_time_s": sp.build_time_s + sa.build_time_s,
+        "constraint_violation": max(sp.constraint_violation, sa.constraint_violation),
+        "parameters": {k: v / MM for k, v in sa.parameters.items()},
+        "initial_parameters": {k: v / MM for k, v in sa.initial_parameters.items()},
+        "parameter_unit": "mm", "rms_errors": sa.rms_errors, "samples": len(res.goals),
+        "closest_pose_nlp": {"status": sp.status, "objective": sp.objective, "iterations": sp.iterations,
+                             "solve_time_s": sp.solve_time_s, "build_time_s": sp.build_time_s},
+        "adjustment_nlp": {"status": sa.status, "objective": sa.objective, "iterations": sa.iterations,
+                           "solve_time_s": sa.solve_time_s, "build_time_s": sa.build_time_s,
+                           "bound_mm": spec.adjustment.bound_mm, "regularisation": spec.adjustment.regularisation},
+        "gauss_newton_time_s": res.gauss_newton_time_s,
+        "pose_error": _pose_error_json(res), "ligaments": {lig: _ligament_json(res, lig) for lig in LIGAMENTS},
+        "placement": res.placement, "flexion_source": spec.workspace.flexion,
+        "flexion_deg": (res.flexion / DEG).tolist(), "prescribed": spec.adjustment.prescribed,
+        "workspace": res.workspace_notes, "notes": spec.notes,
+    }
+    if res.starts_per_ligament:
+        out["convexity"] = {lig: asdict(s) for lig, s in res.starts_per_ligament.items()}
+    return out
+
+
+def _closest_poses_csv(res: Knee4dofResult) -> str:
     import csv
     import io
 
-    from ...io.files import atomic_write_json, atomic_write_text
-
-    out_dir = Path(out_dir)
-    res, a = out["result"], out["arrays"]
-    files = [atomic_write_json(out_dir / "result.json", res)]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     head = ["pose", "flexion_deg"]
@@ -333,33 +370,70 @@ def write_knee4dof(out: dict, out_dir) -> list:
         head += [f"{m}_theta1_deg", f"{m}_theta2_deg", f"{m}_p1_mm", f"{m}_p2_mm", f"{m}_angle_x_deg",
                  f"{m}_angle_y_deg", f"{m}_angle_z_deg", f"{m}_distance_mm", f"{m}_nlp_metric"]
     w.writerow(head)
-    for i in range(len(a["goals"])):
-        row = [i, f"{a['flexion'][i] / DEG:.10g}"]
-        for m, q in (("sequential", a["q_sequential"]), ("nlp", a["q_nlp"])):
-            e = a["errors"][m]
+    for i in range(len(res.goals)):
+        row = [i, f"{res.flexion[i] / DEG:.10g}"]
+        for method in (res.sequential, res.nlp):
+            q, e = method.q, method.errors
             row += [f"{q[i, 0] / DEG:.12g}", f"{q[i, 1] / DEG:.12g}", f"{q[i, 2] / MM:.12g}", f"{q[i, 3] / MM:.12g}"]
-            row += [f"{v / DEG:.6e}" for v in e.axis_angle[i]] + [f"{e.distance[i] / MM:.6e}", f"{a['costs'][m][i]:.6e}"]
+            row += [f"{v / DEG:.6e}" for v in e.axis_angle[i]] + [f"{e.distance[i] / MM:.6e}", f"{method.cost[i]:.6e}"]
         w.writerow(row)
-    files.append(atomic_write_text(out_dir / "closest_poses.csv", buf.getvalue()))
+    return buf.getvalue()
+
+
+def _ligament_lengths_csv(res: Knee4dofResult) -> str:
+    import csv
+    import io
+
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["pose", "flexion_deg"] + [f"{lig}_{k}_mm" for lig in LIGAMENTS
-                                          for k in ("before", "prescribed", "after", "gauss_newton")])
-    for i in range(len(a["goals"])):
-        row = [i, f"{a['flexion'][i] / DEG:.10g}"]
+    columns = (("before", res.lengths_before), ("prescribed", res.prescribed), ("after", res.lengths_after),
+               ("gauss_newton", res.lengths_gauss_newton))
+    w.writerow(["pose", "flexion_deg"] + [f"{lig}_{k}_mm" for lig in LIGAMENTS for k, _ in columns])
+    for i in range(len(res.goals)):
+        row = [i, f"{res.flexion[i] / DEG:.10g}"]
         for lig in LIGAMENTS:
-            row += [f"{a[k][lig][i] / MM:.12g}" for k in ("before", "prescribed", "after", "gauss_newton")]
+            row += [f"{lengths[lig][i] / MM:.12g}" for _, lengths in columns]
         w.writerow(row)
-    files.append(atomic_write_text(out_dir / "ligament_lengths.csv", buf.getvalue()))
-    an = a.get("anatomy")
-    reached = Motion(a["T_nlp"], driver=a["flexion"], driver_name="flexion", driver_unit="rad",
-                     fixed_frame=an.femur if an else "femur", moving_frame=an.tibia if an else "tibia", anatomy=an)
-    files.append(reached.to_csv(out_dir / "reached_motion.csv"))
-    return files
+    return buf.getvalue()
+
+
+def write_knee4dof(res: Knee4dofResult, out_dir) -> list:
+    """Write ``result.json``, ``closest_poses.csv``, ``ligament_lengths.csv`` and ``reached_motion.csv``
+    (the figures are views: :mod:`kneeopt.viz.knee4dof_figures`)."""
+    from ...io.files import atomic_write_json, atomic_write_text
+
+    out_dir = Path(out_dir)
+    return [atomic_write_json(out_dir / "result.json", result_json(res)),
+            atomic_write_text(out_dir / "closest_poses.csv", _closest_poses_csv(res)),
+            atomic_write_text(out_dir / "ligament_lengths.csv", _ligament_lengths_csv(res)),
+            res.reached_motion().to_csv(out_dir / "reached_motion.csv")]
 
 
 def _g(v) -> str:
     return "n/a" if v is None else f"{v:.6g}"
+
+
+def summary_lines(res: Knee4dofResult) -> list[str]:
+    """The terminal summary of ``kneeopt solve``."""
+    lines = [f"status: {res.status}", f"poses: {len(res.goals)}"]
+    for m, method in (("sequential", res.sequential), ("nlp", res.nlp)):
+        e = method.errors.summary()
+        lines.append(f"pose error {m}: max angle {e['max_angle_deg']:.4g} deg, mean {e['mean_angle_deg']:.4g} deg, "
+                     f"max distance {e['max_distance_mm']:.4g} mm, mean {e['mean_distance_mm']:.4g} mm")
+    for lig in LIGAMENTS:
+        v = _ligament_json(res, lig)
+        lines.append(f"{lig}: rms before {v['rms_before_mm']:.4g} mm, after {v['rms_after_mm']:.4g} mm "
+                     f"(Gauss-Newton {v['gauss_newton']['rms_mm']:.4g} mm)")
+    sa = res.adjustment_solution
+    lines.append(f"adjustment: IPOPT {sa.solve_time_s:.3f} s (build {sa.build_time_s:.3f} s), "
+                 f"Gauss-Newton {res.gauss_newton_time_s:.3f} s")
+    for lig, c in res.starts_per_ligament.items():
+        lines.append(f"multi-start {lig}: {c.solved}/{c.starts} solved, {c.distinct_minima} distinct minima, "
+                     f"objective {_g(c.objective_min)} .. {_g(c.objective_max)}")
+    return lines
+
+
+# --------------------------------------------------------------------------- the kind
 
 
 class Knee4DofKind(ProblemKind):
@@ -371,28 +445,9 @@ class Knee4DofKind(ProblemKind):
         return load_knee4dof_table(table, source)
 
     def run(self, spec: Knee4DofSpec, out_dir: Path, progress=None) -> RunReport:
-        from ...nlp.problem import IpoptOptionError
-
-        try:
-            out = run_knee4dof(spec, progress)
-        except IpoptOptionError as exc:
-            raise IpoptOptionError(f"{spec.source}: [solver]: {exc}") from None
-        files = write_knee4dof(out, out_dir)
-        r = out["result"]
-        lines = [f"status: {r['status']}", f"poses: {r['samples']}"]
-        for m in ("sequential", "nlp"):
-            e = r["pose_error"][m]
-            lines.append(f"pose error {m}: max angle {e['max_angle_deg']:.4g} deg, mean {e['mean_angle_deg']:.4g} deg, "
-                         f"max distance {e['max_distance_mm']:.4g} mm, mean {e['mean_distance_mm']:.4g} mm")
-        for lig, v in r["ligaments"].items():
-            lines.append(f"{lig}: rms before {v['rms_before_mm']:.4g} mm, after {v['rms_after_mm']:.4g} mm "
-                         f"(Gauss-Newton {v['gauss_newton']['rms_mm']:.4g} mm)")
-        lines.append(f"adjustment: IPOPT {r['adjustment_nlp']['solve_time_s']:.3f} s (build "
-                     f"{r['adjustment_nlp']['build_time_s']:.3f} s), Gauss-Newton {r['gauss_newton_time_s']:.3f} s")
-        for lig, c in r.get("convexity", {}).items():
-            lines.append(f"multi-start {lig}: {c['solved']}/{c['starts']} solved, {c['distinct_minima']} distinct minima, "
-                         f"objective {_g(c['objective_min'])} .. {_g(c['objective_max'])}")
-        return RunReport(r["status"], files, lines, out)
+        with solver_options_of(spec.source):
+            res = run_knee4dof(spec, progress)
+        return RunReport(res.status, write_knee4dof(res, out_dir), summary_lines(res), res)
 
 
 register_kind(Knee4DofKind())

@@ -1,0 +1,385 @@
+"""The file spec of problem kind 'estimation' (seed 000 Eq. 2.23): reading and validating it.
+
+The objective is the seed's Eq. 2.21-2.23 (Grood-Suntay errors normalised by the reference
+ranges, weights w_i) with feasibility as hard constraints instead of a penalty: one free
+configuration per reference pose, the closures at every sample, the driver (default: the
+Grood-Suntay flexion alpha) at the reference's value. An optional regularisation pulls the
+parameters toward their initial values.
+
+File format (TOML, mm and degrees; paths relative to the file, or ``shared:REL`` for the real
+data folder)::
+
+    kind = "estimation"
+    name = "..."                      # optional
+    mechanism = "../urdf/ciszkiewicz2014_spherical.urdf"
+    driver = "flexion"                # optional; a driver of the mechanism
+
+    [reference]
+    motion = "../data/ciszkiewicz2014_reference20.csv"   # a motion CSV (kneeopt sweep output) ...
+    # table = "shared:walker1988/walker1988_polynomials_evaluated.csv"  # ... or any CSV table
+    # [reference.columns]             # with its columns mapped (missing translations are 0)
+    # alpha_deg = "flexion_deg"; beta_deg = "..."; gamma_deg = "..."; px_mm = "..."; py_mm = "..."; pz_mm = "..."
+    flexion_deg = [0, 10, 20]         # optional: the reference poses to use, by alpha
+    translation_offset = "fixed"      # or "free": fit a constant offset of the reference origin
+    offset_bound_mm = 50
+
+    [parameters]
+    free = ["d11", "a1_x", ...]
+    plus_minus_mm = 5                 # bounds around the initial value ...
+    [parameters.bounds_mm]            # ... or per parameter
+    d11 = [31.6, 41.6]
+    [parameters.initial_mm]           # optional start values other than the mechanism file's
+    a1_x = 17.8
+
+    [objective]
+    normalise = "range"               # z_x of Eq. 2.21, or "none"
+    regularisation = 0.0              # weight per mm^2 of parameter change
+    [objective.weights]               # w_i of Eq. 2.22-2.23; missing quantities weigh 0
+    beta = 1.0
+    gamma = 1.0
+    px = 1.0
+    py = 1.0
+    pz = 1.0
+
+    [compare]                         # optional: report the distance to a known parameter set
+    table = "../data/ciszkiewicz2014_parameters.csv"
+    column = "estimated20_mm"
+
+    [solver]                          # optional IPOPT settings
+    max_iter = 500
+    tol = 1e-12
+    hessian = "exact"                 # or "limited-memory"
+    print_level = 0
+
+    [multistart]                      # optional
+    starts = 0
+    seed = 0
+    spread = 1.0
+    tol_mm = 0.001
+
+Outputs of ``kneeopt solve FILE --out DIR``: ``result.json``, ``fitted.urdf``, ``motion.csv``
+(the fitted motion with the reference in extra columns) and ``fit.png`` (seed Fig. 5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import DataError, KneeoptError
+from ...io.tables import column_index, number, numeric_column, read_table
+from ...model import Mechanism, load_mechanism
+from ...motion import GS_COLUMNS, Motion
+from ...nlp.problem import FreeParameter, MultiStart, SolverOptions
+from ...nlp.terms import GS_QUANTITIES, GroodSuntayTerm
+from ...units import DEG, MM, from_display
+from ..registry import ProblemFileError, Table
+from ..settings import read_multistart, read_solver
+
+#: the weights of the objective when the file gives none
+DEFAULT_WEIGHTS = {"beta": 1.0, "gamma": 1.0, "px": 1.0, "py": 1.0, "pz": 1.0}
+
+# --------------------------------------------------------------------------- tables of parameters and motions
+
+
+def read_parameter_table(path, column: str) -> dict[str, float]:
+    """``{parameter: value}`` from a CSV with a ``parameter`` column and value columns (mm/deg).
+
+    Lines starting with '#' are comments. Errors name the file, the row and the column.
+    """
+    header, rows = read_table(path, "parameter table")
+    ip = column_index(path, header, "parameter", "parameter table")
+    iv = column_index(path, header, column, "parameter table")
+    return {r[ip].strip(): number(path, r, k, column, iv) for k, r in enumerate(rows)}
+
+
+def read_reference_table(path, columns: dict[str, str], fixed_frame="tibia", moving_frame="femur",
+                         anatomy=None) -> Motion:
+    """A motion from any CSV table whose columns map to ``alpha_deg, beta_deg, gamma_deg, px_mm,
+    py_mm, pz_mm`` (``columns``: our name -> the table's column; missing translations are 0,
+    missing angles are refused). NaN or text in a used cell is an error naming row and column.
+    With ``anatomy`` (the mechanism's) the values are anatomical and the motion carries it."""
+    path = Path(path)
+    header, rows = read_table(path, "reference table")
+    if not rows:
+        raise DataError(f"{path}: no data rows")
+    for ours, theirs in columns.items():
+        if ours not in GS_COLUMNS:
+            raise DataError(f"reference column '{ours}' is not known; valid: {', '.join(GS_COLUMNS)}")
+        if theirs not in header:
+            raise DataError(f"{path}: no column '{theirs}' (for {ours}); columns: {', '.join(header)}")
+    for need in ("alpha_deg", "beta_deg", "gamma_deg"):
+        if need not in columns:
+            raise DataError(f"reference table {path}: map the column for {need}")
+    vals = {c: np.zeros(len(rows)) for c in GS_COLUMNS}
+    for ours, theirs in columns.items():
+        vals[ours] = numeric_column(path, header, rows, theirs, "reference table")
+    ang = np.column_stack([vals[c] for c in GS_COLUMNS[:3]]) * DEG
+    p = np.column_stack([vals[c] for c in GS_COLUMNS[3:]]) * MM
+    return Motion.from_grood_suntay(ang, p, fixed_frame=fixed_frame, moving_frame=moving_frame,
+                                    meta={"source": str(path), "columns": dict(columns)}, anatomy=anatomy)
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@dataclass
+class EstimationSpec:
+    """A validated estimation problem (see the module docstring for the file format).
+
+    ``mechanism`` already holds the initial parameter values; bounds are SI.
+    """
+
+    name: str
+    source: Path | None
+    mechanism: Mechanism
+    reference: Motion
+    driver: str
+    free: list
+    weights: dict
+    normalise: str = "range"
+    regularisation: float = 0.0
+    translation_offset: str = "fixed"
+    offset_bound_mm: float = 50.0
+    options: SolverOptions = field(default_factory=SolverOptions)
+    multistart: MultiStart = field(default_factory=MultiStart)
+    compare: dict | None = None
+    compare_label: str = ""
+    notes: dict = field(default_factory=dict)
+
+    def driver_values(self) -> np.ndarray:
+        """Driver value per reference pose [SI]: the reference's anatomical alpha for 'flexion'/'alpha'
+        (compared with the mechanism's anatomical alpha), else the motion's driver."""
+        if self.driver in ("flexion", "alpha"):
+            return self.reference.grood_suntay()[:, 0]
+        if self.reference.driver is None:
+            raise DataError(f"driver '{self.driver}' needs driver values in the reference motion; it has none")
+        return self.reference.driver
+
+
+
+@dataclass(frozen=True)
+class ObjectiveSpec:
+    """The ``[objective]`` table: weights w_i per Grood-Suntay quantity, normalisation, regularisation."""
+
+    weights: dict
+    normalise: str
+    regularisation: float
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The ``[reference]`` table: the reference motion, the offset mode and bound, and notes for result.json."""
+
+    motion: Motion
+    translation_offset: str
+    offset_bound_mm: float
+    notes: dict
+
+
+# --------------------------------------------------------------------------- one function per table
+
+
+def read_mechanism(t: Table, source: Path) -> Mechanism:
+    """The mechanism the file names (key ``mechanism``), errors naming the key."""
+    try:
+        return load_mechanism(t.path_value("mechanism"))
+    except KneeoptError as exc:
+        raise ProblemFileError(f"{source}: key 'mechanism': {exc}") from None
+
+
+def read_driver(t: Table, mech: Mechanism) -> str:
+    """The driver (key ``driver``, default ``flexion``), one of the mechanism's."""
+    from ...kinematics.drivers import available_drivers
+
+    driver = t.get("driver", str, "flexion")
+    if driver not in available_drivers(mech):
+        t.fail("driver", f"unknown driver '{driver}'; valid: {', '.join(available_drivers(mech))}")
+    return driver
+
+
+def read_initial_values(parameters: Table, mech: Mechanism) -> Mechanism:
+    """The mechanism with ``[parameters.initial_mm]`` applied (start values other than the file's)."""
+    initial = parameters.table("initial_mm")
+    initial.take_all()
+    values_mm = {}
+    for n in initial.keys():
+        if n not in mech.parameters:
+            initial.fail(n, f"unknown parameter '{n}'; valid: {', '.join(mech.parameter_names)}")
+        values_mm[n] = initial.number(n)
+    return mech.with_parameters(values_mm, display=True)
+
+
+def read_free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
+    names = t.require("free", list)
+    valid = mech.parameter_names
+    if not names:
+        t.fail("free", "is empty: a fit with no free parameter has nothing to fit; list parameters, e.g. \"d11\"")
+    for i, n in enumerate(names):
+        if not isinstance(n, str):
+            t.fail("free", f"entry {i} ({n!r}) is not a parameter name")
+        if n not in valid:
+            t.fail("free", f"unknown parameter '{n}'; valid: {', '.join(valid)}")
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        t.fail("free", f"parameter '{dup}' is listed twice")
+    pm = t.number("plus_minus_mm", None, minimum=0.0)
+    if pm is not None and pm <= 0:
+        t.fail("plus_minus_mm", f"{pm:g} gives bounds of zero width: nothing to fit; give a positive half-width in mm")
+    bt = t.table("bounds_mm")
+    bt.take_all()
+    for n in bt.keys():
+        if n not in names:
+            bt.fail(n, f"'{n}' is not a free parameter; free: {', '.join(names)}")
+    out = []
+    for n in names:
+        p = mech.parameter(n)
+        x0 = p.display_value
+        if n in bt.data:
+            b = bt.numbers(n)
+            if len(b) != 2:
+                bt.fail(n, f"must be [lower, upper] in {p.display_unit}, got {b}")
+            lo, hi = b
+        elif pm is not None:
+            lo, hi = x0 - pm, x0 + pm
+        else:
+            t.fail("bounds_mm", f"no bounds for '{n}': give plus_minus_mm or bounds_mm.{n}")
+        key = f"bounds_mm.{n}" if n in bt.data else "plus_minus_mm"
+        if lo > hi:
+            t.fail(key, f"lower bound {lo:g} is above upper bound {hi:g} {p.display_unit} for '{n}'")
+        if lo == hi:
+            t.fail(key, f"bounds [{lo:g}, {hi:g}] {p.display_unit} of '{n}' have zero width: the parameter is not free; "
+                        f"remove it from 'free' or widen its bounds")
+        if x0 < lo - 1e-12:
+            t.fail(key, f"lower bound {lo:g} {p.display_unit} of '{n}' is above its initial value {x0:g} {p.display_unit}")
+        if x0 > hi + 1e-12:
+            t.fail(key, f"upper bound {hi:g} {p.display_unit} of '{n}' is below its initial value {x0:g} {p.display_unit}")
+        out.append(FreeParameter(n, from_display(lo, p.unit), from_display(hi, p.unit)))
+    t.done()
+    bt.done()
+    return out
+
+
+def _reference_motion(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
+    notes = {}
+    has_motion, has_table = "motion" in t, "table" in t
+    if has_motion == has_table:
+        t.fail("motion", "give exactly one of 'motion' (a motion CSV) or 'table' (a CSV with [reference.columns])")
+    try:
+        if has_motion:
+            path = t.path_value("motion")
+            ref = Motion.from_csv(path)
+        else:
+            path = t.path_value("table")
+            ct = t.table("columns", required=True)
+            ct.take_all()
+            cols = {}
+            for k in ct.keys():
+                cols[k] = ct.get(k, str)
+            ref = read_reference_table(path, cols, mech.fixed_link, mech.moving_link, mech.anatomy)
+            notes["reference_columns"] = cols
+    except DataError as exc:
+        raise ProblemFileError(f"{t.source}: key '{t.key('motion' if has_motion else 'table')}': {exc}") from None
+    notes["reference_file"] = str(path)
+    if "flexion_deg" in t:
+        want = t.numbers("flexion_deg")
+        if len(want) < 2:
+            t.fail("flexion_deg", f"lists {len(want)} pose(s); a fit needs at least 2 reference poses (or leave the key "
+                                  f"out to use every pose)")
+        dup = next((a for k, a in enumerate(want) if a in want[:k]), None)
+        if dup is not None:
+            t.fail("flexion_deg", f"{dup:g} deg is listed twice")
+        have = ref.grood_suntay()[:, 0] / DEG
+        idx = []
+        for a in want:
+            k = int(np.argmin(np.abs(have - a)))
+            if abs(have[k] - a) > 1e-6:
+                t.fail("flexion_deg", f"no reference pose at {a:g} deg; the reference has "
+                                      f"{', '.join(f'{h:.6g}' for h in have)} deg")
+            idx.append(k)
+        ref = ref.subset(idx)
+    if len(ref) < 2:
+        t.fail("flexion_deg", f"need at least 2 reference poses, have {len(ref)}")
+    return ref, notes
+
+
+def read_reference(t: Table, mech: Mechanism) -> ReferenceSpec:
+    """The ``[reference]`` table: motion, poses used, translation offset (``fixed`` or ``free``) and its bound."""
+    motion, notes = _reference_motion(t, mech)
+    offset = t.get("translation_offset", str, "fixed", choices=["fixed", "free"])
+    bound = t.number("offset_bound_mm", 50.0, minimum=0.0)
+    t.done()
+    return ReferenceSpec(motion, offset, bound, notes)
+
+
+def read_objective(t: Table, driver: str) -> ObjectiveSpec:
+    """The ``[objective]`` table; alpha may not weigh when the driver holds it."""
+    normalise = t.get("normalise", str, "range", choices=["range", "none"])
+    regularisation = t.number("regularisation", 0.0, minimum=0.0)
+    weights_table = t.table("weights")
+    weights_table.take_all()
+    weights = {}
+    for k in weights_table.keys():
+        if k not in GS_QUANTITIES:
+            weights_table.fail(k, f"unknown quantity; valid: {', '.join(GS_QUANTITIES)}")
+        weights[k] = weights_table.number(k, minimum=0.0)
+    if not weights_table.keys():
+        weights = dict(DEFAULT_WEIGHTS)
+    elif not any(w > 0 for w in weights.values()):
+        t.fail("weights", "every weight is 0: the objective is 0 for any parameters and there is nothing to fit; "
+                          "give at least one of " + ", ".join(GS_QUANTITIES) + " a positive weight")
+    t.done()
+    if driver in ("flexion", "alpha") and weights.get("alpha", 0.0) > 0:
+        weights_table.fail("alpha", "alpha is held by the driver at the reference value; its weight must be 0")
+    return ObjectiveSpec(weights, normalise, regularisation)
+
+
+def read_compare(t: Table, source: Path) -> tuple[dict | None, str]:
+    """The optional ``[compare]`` table: a known parameter set ``{name: mm}`` and its label."""
+    if "compare" not in t:
+        return None, ""
+    compare = t.table("compare")
+    path = compare.path_value("table")
+    column = compare.require("column", str)
+    try:
+        values = read_parameter_table(path, column)
+    except DataError as exc:
+        raise ProblemFileError(f"{source}: key 'compare.table': {exc}") from None
+    compare.done()
+    return values, f"{Path(path).name}:{column}"
+
+
+def read_notes(t: Table) -> dict:
+    """The optional ``[notes]`` table: text copied into result.json."""
+    notes = t.table("notes")
+    notes.take_all()
+    return {k: notes.get(k, str) for k in notes.keys()}
+
+
+def load_estimation_table(t: Table, source: Path) -> EstimationSpec:
+    """Read and validate an 'estimation' problem file (called by the registry), one table at a time."""
+    name = t.get("name", str, Path(source).stem)
+    mech = read_mechanism(t, source)
+    driver = read_driver(t, mech)
+    parameters = t.table("parameters", required=True)
+    mech = read_initial_values(parameters, mech)
+    free = read_free_parameters(parameters, mech)
+    reference = read_reference(t.table("reference", required=True), mech)
+    objective = read_objective(t.table("objective"), driver)
+    options = read_solver(t.table("solver"))
+    multistart = read_multistart(t.table("multistart"))
+    compare, label = read_compare(t, source)
+    notes = dict(reference.notes)
+    notes.update(read_notes(t))
+    parameters.done()
+    # the Grood-Suntay term checks the reference ranges: surface its errors with the key
+    try:
+        GroodSuntayTerm(reference.motion, objective.weights, objective.normalise, reference.translation_offset,
+                        reference.offset_bound_mm)
+    except DataError as exc:
+        raise ProblemFileError(f"{source}: key 'objective.weights': {exc}") from None
+    return EstimationSpec(name, Path(source), mech, reference.motion, driver, free, objective.weights,
+                          objective.normalise, objective.regularisation, reference.translation_offset,
+                          reference.offset_bound_mm, options, multistart, compare, label, notes)
