@@ -125,7 +125,8 @@ def _poses(m) -> np.ndarray:
 
 
 def plot_ligament_lengths(x, lengths: dict, prescribed: dict | None = None, path=None, title: str | None = None,
-                          x_label: str = r"flexion $\alpha$ [deg]"):
+                          x_label: str = r"flexion $\alpha$ [deg]", *, label: str = "obtained",
+                          others: dict | None = None):
     """Ligament lengths against the prescribed curves, one panel per ligament (seed 001 Fig. 6.17).
 
     Parameters
@@ -136,6 +137,10 @@ def plot_ligament_lengths(x, lengths: dict, prescribed: dict | None = None, path
         Obtained lengths [m] (e.g. by inverse position analysis).
     prescribed : dict[str, (n,) array], optional
         Prescribed lengths [m] at the same abscissa.
+    label : str
+        Legend of ``lengths``.
+    others : dict[str, dict[str, (n,) array]], optional
+        More sets of lengths [m] by legend (e.g. another method's), drawn as markers.
     """
     plt = _plt()
     names = list(lengths)
@@ -150,9 +155,12 @@ def plot_ligament_lengths(x, lengths: dict, prescribed: dict | None = None, path
         ax = axes.flat[k]
         L = np.asarray(lengths[name], dtype=float) / MM
         xx = np.arange(len(L)) if xs is None else xs
+        o = np.argsort(xx, kind="stable")  # lines in the order of the abscissa
         if prescribed and name in prescribed:
-            ax.plot(xx, np.asarray(prescribed[name], dtype=float) / MM, "k--", lw=1.5, label="prescribed")
-        ax.plot(xx, L, "-", color="C0", marker="o" if len(L) < 30 else None, ms=3, label="obtained")
+            ax.plot(xx[o], np.asarray(prescribed[name], dtype=float)[o] / MM, "k--", lw=1.5, label="prescribed")
+        ax.plot(xx[o], L[o], "-", color="C0", marker="o" if len(L) < 30 else None, ms=3, label=label)
+        for j, (other, curves) in enumerate((others or {}).items()):
+            ax.plot(xx, np.asarray(curves[name], dtype=float) / MM, "o", ms=3, color=f"C{j + 1}", label=other)
         ax.set_title(f"({chr(ord('a') + k)}) {name}")
         ax.set_xlabel(xl)
         ax.set_ylabel("length [mm]")
@@ -164,11 +172,13 @@ def plot_ligament_lengths(x, lengths: dict, prescribed: dict | None = None, path
 
 
 def plot_ligament_errors(x, lengths: dict, prescribed: dict, path=None, title: str | None = None,
-                         x_label: str = r"flexion $\alpha$ [deg]"):
+                         x_label: str = r"flexion $\alpha$ [deg]", *, label: str | None = None,
+                         others: dict | None = None):
     """Obtained minus prescribed ligament length [mm], one panel per ligament (seed 001 Fig. 6.18).
 
     Parameters are those of :func:`plot_ligament_lengths`; every name of ``lengths`` must be in
-    ``prescribed``. Each panel's title gives the rms and largest absolute error.
+    ``prescribed``. Each panel's title gives the rms and largest absolute error of ``lengths``;
+    ``others`` (sets of lengths by legend) are drawn as markers beside it.
     """
     from ..errors import DataError
 
@@ -185,8 +195,14 @@ def plot_ligament_errors(x, lengths: dict, prescribed: dict, path=None, title: s
         ax = axes.flat[k]
         e = (np.asarray(lengths[name], dtype=float) - np.asarray(prescribed[name], dtype=float)) / MM
         xx = np.arange(len(e)) if xs is None else xs
+        o = np.argsort(xx, kind="stable")
         ax.axhline(0.0, color="0.5", lw=0.8)
-        ax.plot(xx, e, "-", color="C3", marker="o" if len(e) < 30 else None, ms=3)
+        ax.plot(xx[o], e[o], "-", color="C3", marker="o" if len(e) < 30 else None, ms=3, label=label)
+        for j, (other, curves) in enumerate((others or {}).items()):
+            eo = (np.asarray(curves[name], dtype=float) - np.asarray(prescribed[name], dtype=float)) / MM
+            ax.plot(xx, eo, "o", ms=3, color=f"C{j}", label=other)
+        if label is not None or others:
+            ax.legend(fontsize=8)
         ax.set_title(f"({chr(ord('a') + k)}) {name}: rms {np.sqrt(np.mean(e * e)):.3g} mm, "
                      f"max {np.abs(e).max():.3g} mm", fontsize=9)
         ax.set_xlabel(xl)
@@ -221,7 +237,8 @@ def pose_errors(goal, reached) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plot_pose_errors(goal, reached, x=None, path=None, title: str | None = None,
-                     x_label: str = r"flexion $\alpha$ [deg]"):
+                     x_label: str = r"flexion $\alpha$ [deg]", *, label: str | None = None,
+                     others: dict | None = None):
     """Closest-pose errors: axis angles [deg] (seed 001 Fig. 6.10) and origin distance [mm] (Fig. 6.11).
 
     Parameters
@@ -230,6 +247,10 @@ def plot_pose_errors(goal, reached, x=None, path=None, title: str | None = None,
         Goal poses and the poses the mechanism reaches.
     x : (n,) array [rad], optional
         Abscissa; default the pose number.
+    label : str, optional
+        Legend prefix of ``reached`` (e.g. the method).
+    others : dict[str, Motion or (n, 4, 4) array], optional
+        Poses other methods reach, by legend, drawn dashed.
     """
     plt = _plt()
     ang, dist = pose_errors(goal, reached)
@@ -239,12 +260,20 @@ def plot_pose_errors(goal, reached, x=None, path=None, title: str | None = None,
         xl = "pose"
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
     marker = "o" if len(dist) < 40 else None
+    prefix = "" if label is None else f"{label}: "
     for k, (axis, colour) in enumerate(zip("xyz", ("C3", "C2", "C0"))):
-        a1.plot(xx, ang[:, k] / DEG, "-", color=colour, marker=marker, ms=4, label=f"${axis}$ axis")
+        a1.plot(xx, ang[:, k] / DEG, "-", color=colour, marker=marker, ms=4, label=f"{prefix}${axis}$ axis")
+    for other, poses in (others or {}).items():
+        ang_o, dist_o = pose_errors(goal, poses)
+        for k, (axis, colour) in enumerate(zip("xyz", ("C3", "C2", "C0"))):
+            a1.plot(xx, ang_o[:, k] / DEG, "--", color=colour, label=f"{other}: ${axis}$ axis")
+        a2.plot(xx, dist_o / MM, "--", color="0.5", label=other)
     a1.set_ylabel("orientation error [deg]")
     a1.set_title("angle between the axes of reached and goal pose", fontsize=9)
     a1.legend(fontsize=8)
-    a2.plot(xx, dist / MM, "-", color="k", marker=marker, ms=4)
+    a2.plot(xx, dist / MM, "-", color="k", marker=marker, ms=4, label=label)
+    if others:
+        a2.legend(fontsize=8)
     a2.set_ylabel("position error [mm]")
     a2.set_title("distance between the origins of reached and goal pose", fontsize=9)
     for ax in (a1, a2):

@@ -228,25 +228,25 @@ def read_free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
     pm = t.number("plus_minus_mm", None, minimum=0.0)
     if pm is not None and pm <= 0:
         t.fail("plus_minus_mm", f"{pm:g} gives bounds of zero width: nothing to fit; give a positive half-width in mm")
-    bt = t.table("bounds_mm")
-    bt.take_all()
-    for n in bt.keys():
+    bounds_table = t.table("bounds_mm")
+    bounds_table.take_all()
+    for n in bounds_table.keys():
         if n not in names:
-            bt.fail(n, f"'{n}' is not a free parameter; free: {', '.join(names)}")
+            bounds_table.fail(n, f"'{n}' is not a free parameter; free: {', '.join(names)}")
     out = []
     for n in names:
         p = mech.parameter(n)
         x0 = p.display_value
-        if n in bt.data:
-            b = bt.numbers(n)
+        if n in bounds_table.data:
+            b = bounds_table.numbers(n)
             if len(b) != 2:
-                bt.fail(n, f"must be [lower, upper] in {p.display_unit}, got {b}")
+                bounds_table.fail(n, f"must be [lower, upper] in {p.display_unit}, got {b}")
             lo, hi = b
         elif pm is not None:
             lo, hi = x0 - pm, x0 + pm
         else:
             t.fail("bounds_mm", f"no bounds for '{n}': give plus_minus_mm or bounds_mm.{n}")
-        key = f"bounds_mm.{n}" if n in bt.data else "plus_minus_mm"
+        key = f"bounds_mm.{n}" if n in bounds_table.data else "plus_minus_mm"
         if lo > hi:
             t.fail(key, f"lower bound {lo:g} is above upper bound {hi:g} {p.display_unit} for '{n}'")
         if lo == hi:
@@ -258,7 +258,7 @@ def read_free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
             t.fail(key, f"upper bound {hi:g} {p.display_unit} of '{n}' is below its initial value {x0:g} {p.display_unit}")
         out.append(FreeParameter(n, from_display(lo, p.unit), from_display(hi, p.unit)))
     t.done()
-    bt.done()
+    bounds_table.done()
     return out
 
 
@@ -273,11 +273,11 @@ def _reference_motion(t: Table, mech: Mechanism) -> tuple[Motion, dict]:
             ref = Motion.from_csv(path)
         else:
             path = t.path_value("table")
-            ct = t.table("columns", required=True)
-            ct.take_all()
+            columns_table = t.table("columns", required=True)
+            columns_table.take_all()
             cols = {}
-            for k in ct.keys():
-                cols[k] = ct.get(k, str)
+            for k in columns_table.keys():
+                cols[k] = columns_table.get(k, str)
             ref = read_reference_table(path, cols, mech.fixed_link, mech.moving_link, mech.anatomy)
             notes["reference_columns"] = cols
     except DataError as exc:
