@@ -235,6 +235,7 @@ class BuildContext:
         self._initial = initial_theta
         self._frames: dict[int, dict] = {}
         self._aux: list = []
+        self._data: list = []
 
     def parameter(self, name: str):
         """SI value of a parameter, as an expression."""
@@ -263,6 +264,17 @@ class BuildContext:
     def probe_length(self, i: int, name: str):
         """Length [m] of probe ``name`` at sample ``i``."""
         return probe_length(self.mech, name, self.frames(i))
+
+    def data(self, name: str, value):
+        """A CasADi parameter holding data (reference values, targets, prescribed curves) of the shape
+        of ``value``, whose value a built NLP can change between solves (:meth:`BuiltNLP.set_data`)."""
+        value = np.asarray(value, dtype=float)
+        if any(name == n for n, _, _ in self._data):
+            raise DataError(f"data '{name}' is declared twice")
+        rows = int(value.size)
+        sym = ca.SX.sym(name, rows)
+        self._data.append((name, sym, value.copy()))
+        return sym if value.ndim else sym[0]
 
     def add_variable(self, name: str, lower: float, upper: float, initial: float, unit: str):
         """Add an auxiliary NLP variable (in ``unit``, e.g. mm) and return its symbol."""
@@ -306,6 +318,38 @@ class BuiltNLP:
     build_time_s: float
     _layout: dict
     _functions: dict = field(default_factory=dict)
+    p: object = None
+    p_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    _data_slices: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ data
+    @property
+    def data_names(self) -> list[str]:
+        """Names of the data the NLP takes as CasADi parameters (:meth:`BuildContext.data`)."""
+        return list(self._data_slices)
+
+    def data(self, name: str) -> np.ndarray:
+        """Current value of data ``name``, in its shape."""
+        sl, shape = self._slice(name)
+        return self.p_values[sl].reshape(shape).copy()
+
+    def _slice(self, name: str):
+        try:
+            return self._data_slices[name]
+        except KeyError:
+            raise UnknownNameError("NLP data", name, self.data_names) from None
+
+    def set_data(self, **values) -> BuiltNLP:
+        """Give data new values (same shapes) for the next solves: the same build serves many solves."""
+        for name, v in values.items():
+            sl, shape = self._slice(name)
+            v = np.asarray(v, dtype=float)
+            if v.shape != shape:
+                raise DataError(f"NLP data '{name}' has shape {shape}, got {v.shape}")
+            self.p_values[sl] = v.reshape(-1)
+        for k in [k for k in self._functions if not k.startswith("_")]:
+            del self._functions[k]
+        return self
 
     # ------------------------------------------------------------------ inspection
     @property
@@ -343,25 +387,37 @@ class BuiltNLP:
         """Cached CasADi functions of x: 'f', 'g', 'grad_f', 'jac_g', 'errors', 'theta', 'q'."""
         fn = self._functions.get(name)
         if fn is None:
-            x = self.x
+            fn = self._function_xp(name)
+            p = ca.DM(self.p_values)
+            x = ca.SX.sym("x", self.x.numel())
+            fn = ca.Function(name, [x], fn.call([x, p]))
+            self._functions[name] = fn
+        return fn
+
+    def _function_xp(self, name: str) -> ca.Function:
+        """The function ``name`` of (x, p), cached across data changes."""
+        key = f"_xp_{name}"
+        fn = self._functions.get(key)
+        if fn is None:
+            x, p = self.x, self.p
             if name == "f":
-                fn = ca.Function("f", [x], [self.f])
+                fn = ca.Function("f", [x, p], [self.f])
             elif name == "g":
-                fn = ca.Function("g", [x], [self.g])
+                fn = ca.Function("g", [x, p], [self.g])
             elif name == "grad_f":
-                fn = ca.Function("grad_f", [x], [ca.gradient(self.f, x)])
+                fn = ca.Function("grad_f", [x, p], [ca.gradient(self.f, x)])
             elif name == "jac_g":
-                fn = ca.Function("jac_g", [x], [ca.jacobian(self.g, x)])
+                fn = ca.Function("jac_g", [x, p], [ca.jacobian(self.g, x)])
             elif name == "errors":
                 keys = list(self.term_errors)
-                fn = ca.Function("errors", [x], [self.term_errors[k][0] for k in keys] or [ca.SX.zeros(0, 1)])
+                fn = ca.Function("errors", [x, p], [self.term_errors[k][0] for k in keys] or [ca.SX.zeros(0, 1)])
             elif name == "theta":
-                fn = ca.Function("theta", [x], [self._layout["theta"]])
+                fn = ca.Function("theta", [x, p], [self._layout["theta"]])
             elif name == "q":
-                fn = ca.Function("q", [x], [ca.horzcat(*self._layout["q"]).T if self._layout["q"] else ca.SX.zeros(0, 1)])
+                fn = ca.Function("q", [x, p], [ca.horzcat(*self._layout["q"]).T if self._layout["q"] else ca.SX.zeros(0, 1)])
             else:
                 raise UnknownNameError("function", name, ["f", "g", "grad_f", "jac_g", "errors", "theta", "q"])
-            self._functions[name] = fn
+            self._functions[key] = fn
         return fn
 
     def objective(self, x) -> float:
@@ -417,7 +473,7 @@ class BuiltNLP:
         s = self._functions.get("_solver")
         if s is None:
             opts = {"ipopt": self.problem.options.ipopt(), "print_time": False}
-            s = _nlpsol_checked(self.problem.name, {"x": self.x, "f": self.f, "g": self.g}, opts)
+            s = _nlpsol_checked(self.problem.name, {"x": self.x, "p": self.p, "f": self.f, "g": self.g}, opts)
             self._functions["_solver"] = s
         return s
 
@@ -580,7 +636,7 @@ def build_nlp(problem: Problem) -> BuiltNLP:
         if problem.driver is not None and smp.driver_value is not None:
             v, unit = driver_expression(mech, problem.driver, frames, configurations[k], pin_joints)
             scale = MM if unit == "m" else 1.0
-            rows.append((v - smp.driver_value) / scale)
+            rows.append((v - ctx.data(f"s{k}.driver_value", smp.driver_value)) / scale)
             names.append(f"s{k}.{problem.driver} [{'mm' if unit == 'm' else 'rad'}]")
         for jn, val in problem.hold.items():
             js = pin_joints[jn]
@@ -595,8 +651,15 @@ def build_nlp(problem: Problem) -> BuiltNLP:
     ubx = np.array([v.upper for v in variables])
     x0 = np.array([v.initial for v in variables])
     layout = {"theta": theta, "q": configurations, "param_index": param_index, "param_scale": param_scale}
+    slices, offset = {}, 0
+    for name, _, value in ctx._data:
+        slices[name] = (slice(offset, offset + value.size), value.shape)
+        offset += value.size
+    p = ca.vertcat(*[sym for _, sym, _ in ctx._data]) if ctx._data else ca.SX.zeros(0, 1)
+    p_values = np.concatenate([v.reshape(-1) for _, _, v in ctx._data]) if ctx._data else np.zeros(0)
     return BuiltNLP(problem, twin, variables, g_names, x, f, g, lbx, ubx, x0, np.zeros(len(g_names)),
-                    np.zeros(len(g_names)), term_errors, term_objectives, time.perf_counter() - t0, layout)
+                    np.zeros(len(g_names)), term_errors, term_objectives, time.perf_counter() - t0, layout,
+                    p=p, p_values=p_values, _data_slices=slices)
 
 
 def _split_rows(rows):
@@ -699,7 +762,7 @@ def _status_words(stats: dict) -> str:
 def _run(built: BuiltNLP, x0: np.ndarray):
     solver = built.solver()
     t0 = time.perf_counter()
-    sol = solver(x0=x0, lbx=built.lbx, ubx=built.ubx, lbg=built.lbg, ubg=built.ubg)
+    sol = solver(x0=x0, p=built.p_values, lbx=built.lbx, ubx=built.ubx, lbg=built.lbg, ubg=built.ubg)
     dt = time.perf_counter() - t0
     stats = solver.stats()
     x = np.array(sol["x"]).reshape(-1)

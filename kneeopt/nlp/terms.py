@@ -171,7 +171,7 @@ class GroodSuntayTerm(ResidualTerm):
                 model[k].append(gs[k] / _SCALE[GS_UNITS[k]])
         for k in GS_QUANTITIES:
             xs = ca.vertcat(*model[k])
-            xr = ca.DM(ref[k])
+            xr = ctx.data(f"{self.name}.reference_{k}", ref[k])  # a CasADi parameter: re-solvable with new data
             if offset is not None and k in offset:
                 xr = xr + offset[k]
             e = xs - xr
@@ -216,10 +216,12 @@ class PoseTerm(ResidualTerm):
         if len(idx) != len(self.targets):
             raise DataError(f"term '{self.name}': {len(self.targets)} target poses for {len(idx)} samples")
         res, erot, epos = [], [], []
+        targets = ctx.data(f"{self.name}.targets", self.targets.poses[:, :3, :].reshape(len(idx), 12))
         for k, i in enumerate(idx):
             T = ctx.pose(i, self.fixed, self.moving)
-            Rt = ca.DM(self.targets.poses[k, :3, :3])
-            pt = ca.DM(self.targets.poses[k, :3, 3])
+            row = targets[k * 12:(k + 1) * 12]  # T[:3, :] of target k, row by row
+            Rt = ca.vertcat(row[0:3].T, row[4:7].T, row[8:11].T)
+            pt = ca.vertcat(row[3], row[7], row[11])
             er = vee(Rt.T @ T.R) / DEG
             ep = (T.p - pt) / MM
             res += [ca.DM(self.w_rot) * er, ca.DM(self.w_pos) * ep]
@@ -260,7 +262,8 @@ class ProbeLengthTerm(ResidualTerm):
         idx = list(range(ctx.n_samples)) if self.samples is None else self.samples
         if len(idx) != len(self.lengths):
             raise DataError(f"term '{self.name}': {len(self.lengths)} lengths for {len(idx)} samples")
-        e = ca.vertcat(*[(ctx.probe_length(i, self.probe) - self.lengths[k]) / MM for k, i in enumerate(idx)])
+        target = ctx.data(f"{self.name}.lengths", self.lengths)  # [m], a CasADi parameter
+        e = ca.vertcat(*[(ctx.probe_length(i, self.probe) - target[k]) / MM for k, i in enumerate(idx)])
         return TermOutput(self.weight * e, {"length": e}, {"length": "mm"})
 
 
