@@ -1,6 +1,6 @@
 """Build once, solve many: the cost of building an NLP against re-solving it with new data, in one process.
 
-A built NLP takes its data (reference values, driver values, prescribed lengths, target poses) as
+A built NLP takes its data (reference values, driver values, prescribed lengths) as
 CasADi parameters (:meth:`kneeopt.nlp.problem.BuiltNLP.set_data`), so a new data set needs a
 solve, not a build. Two problems:
 

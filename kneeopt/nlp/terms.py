@@ -216,12 +216,12 @@ class PoseTerm(ResidualTerm):
         if len(idx) != len(self.targets):
             raise DataError(f"term '{self.name}': {len(self.targets)} target poses for {len(idx)} samples")
         res, erot, epos = [], [], []
-        targets = ctx.data(f"{self.name}.targets", self.targets.poses[:, :3, :].reshape(len(idx), 12))
         for k, i in enumerate(idx):
             T = ctx.pose(i, self.fixed, self.moving)
-            row = targets[k * 12:(k + 1) * 12]  # T[:3, :] of target k, row by row
-            Rt = ca.vertcat(row[0:3].T, row[4:7].T, row[8:11].T)
-            pt = ca.vertcat(row[3], row[7], row[11])
+            # the targets stay constants: as CasADi parameters they change IPOPT's rounding on the shipped
+            # 4-DoF problems (arredondo2019_mri: 1e-6 relative in the Gauss-Newton baseline that follows)
+            Rt = ca.DM(self.targets.poses[k, :3, :3])
+            pt = ca.DM(self.targets.poses[k, :3, 3])
             er = vee(Rt.T @ T.R) / DEG
             ep = (T.p - pt) / MM
             res += [ca.DM(self.w_rot) * er, ca.DM(self.w_pos) * ep]
