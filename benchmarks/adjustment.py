@@ -24,19 +24,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(repeats: int = 5) -> int:
-    from kneeopt.kinematics.dh import rrpp_poses
-    from kneeopt.knee4dof.ligaments import all_lengths, gauss_newton_adjust
-    from kneeopt.knee4dof.model import LIGAMENTS, insertions_of
-    from kneeopt.nlp.knee4dof import core_mechanism, run_knee4dof, solve_adjustment
-    from kneeopt.nlp.registry import load_problem
+    from kneeopt.kinds.knee4dof.dh import rrpp_poses
+    from kneeopt.kinds.knee4dof.kind import run_knee4dof
+    from kneeopt.kinds.knee4dof.ligaments import all_lengths, gauss_newton_adjust
+    from kneeopt.kinds.knee4dof.model import LIGAMENTS, insertions_of
+    from kneeopt.kinds.knee4dof.nlp import core_mechanism, solve_adjustment
+    from kneeopt.kinds.registry import load_problem
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         spec = load_problem(ROOT / "problems" / "arredondo2019_mri.toml").spec
         spec.multistart = type(spec.multistart)()  # no multi-start here
         out = run_knee4dof(spec)
-    a = out["arrays"]
-    q, prescribed = a["q_nlp"], a["prescribed"]
+    q, prescribed = out.nlp.q, out.prescribed
     r = spec.mechanism.value("theta1_origin_y")
     T = rrpp_poses(q, r)
     start = insertions_of(spec.mechanism)

@@ -278,8 +278,9 @@ def test_distinct_minima_count(knee, monkeypatch):
 
 
 def test_adjustment_box_is_in_millimetres():
-    from kneeopt.knee4dof.synthetic import synthetic_workspace
-    from kneeopt.nlp.knee4dof import adjustment_problem, core_mechanism, insertion_parameters, solve_adjustment
+    from kneeopt.kinds.knee4dof.model import insertion_parameters
+    from kneeopt.kinds.knee4dof.nlp import adjustment_problem, core_mechanism, solve_adjustment
+    from kneeopt.kinds.knee4dof.synthetic import synthetic_workspace
 
     sw = synthetic_workspace()
     core = core_mechanism()
@@ -329,6 +330,9 @@ class _FakeCtx:
 
     def frames(self, i):
         return {name: grood_suntay_placement() for name in (self.mech.fixed_link, self.mech.moving_link)}
+
+    def data(self, name, value):
+        return ca.DM(value)
 
 
 def grood_suntay_placement():

@@ -95,7 +95,7 @@ def test_sweep_json_summary_in_display_units(swept):
 
 @pytest.fixture(scope="module")
 def estimated(tmp_path_factory):
-    from kneeopt.nlp.estimation import load_estimation, solve_estimation, write_estimation
+    from kneeopt.kinds.estimation import load_estimation, solve_estimation, write_estimation
 
     spec = load_estimation(E20)
     res = solve_estimation(spec)
@@ -117,7 +117,7 @@ def test_estimation_motion_csv_reference_columns(estimated):
     assert np.abs(table["gamma_deg"] - table["reference_gamma_deg"]).max() < 1e-4
     result = json.loads((out / "result.json").read_text())
     for name, v in result["parameters"].items():
-        assert v == pytest.approx(res.result["parameters"][name])
+        assert v == pytest.approx(res.parameters_mm[name])
 
 
 def test_figures_plot_the_motion_they_are_given(swept):

@@ -190,7 +190,7 @@ def test_a_driver_does_not_determine_a_four_dof_knee():
     """The 4-DoF knee driven by flexion alone would leave three coordinates at rest: its motion is
     drawn from the poses, with a note saying why."""
     from kneeopt.geometry import grood_suntay_from_poses
-    from kneeopt.kinematics.dh import rrpp_poses
+    from kneeopt.kinds.knee4dof.dh import rrpp_poses
 
     knee = load_mechanism(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf")
     q = np.column_stack([np.linspace(0.1, 0.6, 6), np.linspace(0.0, 0.1, 6), np.linspace(0, 0.004, 6),

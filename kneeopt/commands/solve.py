@@ -65,31 +65,25 @@ def _progress(quiet):
 def run_solve(args) -> int:
     from pathlib import Path
 
-    from ..nlp.registry import load_problem
+    from ..api import solve
+    from ..kinds.registry import load_problem
 
     lp = load_problem(args.problem)
     folder = output_folder(args, "solve", args.out if args.out is not None else Path("out") / Path(args.problem).stem)
     progress, close = _progress(args.quiet)
     if not args.quiet:
         print(f"kneeopt solve: {lp.kind.name} problem {args.problem}", file=sys.stderr)
-    with folder as stage:
-        try:
-            report = lp.kind.run(lp.spec, stage, progress)
-        finally:
-            if close:
-                close()
-        if report.success:
-            from ..viz.problem_figures import write_problem_figures
-
-            report.files.extend(write_problem_figures(lp.kind.name, report.result, stage))
-        else:
-            folder.fail(f"the solve failed: {report.status}")
+    try:
+        report = solve(lp, progress=progress, folder=folder)
+    finally:
+        if close:
+            close()
     if not args.quiet:
         for line in report.lines:
             print(line)
         if report.success:
             for f in report.files:
-                print(f"wrote {folder.final(f)}")
+                print(f"wrote {f}")
     if not report.success:
         print(f"kneeopt solve: the solve failed: {report.status}; report in {folder.path / 'failed' / 'result.json'}, "
               f"earlier files in {folder.path} unchanged", file=sys.stderr)
@@ -103,8 +97,8 @@ MAX_DELTA_MM = 100.0
 
 def run_sensitivity(args) -> int:
     from ..errors import DataError
-    from ..nlp.estimation import load_estimation
-    from ..nlp.sensitivity import sensitivity_analysis, write_sensitivity
+    from ..kinds.estimation import load_estimation
+    from ..kinds.estimation.sensitivity import sensitivity_analysis, write_sensitivity
 
     if not (np.isfinite(args.delta_mm) and 0 < args.delta_mm <= MAX_DELTA_MM):
         raise DataError(f"--delta-mm must be a perturbation in (0, {MAX_DELTA_MM:g}] mm, got {args.delta_mm:g}")

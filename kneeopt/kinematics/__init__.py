@@ -1,7 +1,7 @@
 """Closed-loop kinematics with Pinocchio: configurations that close the loops, sweeps, centres, fits, screws.
 
 The 4-DoF knee's DH description and its placement in a workspace are in
-:mod:`kneeopt.kinematics.dh` and :mod:`kneeopt.kinematics.placement`; closures and drivers in
+:mod:`kneeopt.kinds.knee4dof.dh` and :mod:`kneeopt.kinds.knee4dof.placement`; closures and drivers in
 :mod:`kneeopt.kinematics.closures` and :mod:`kneeopt.kinematics.drivers`.
 """
 

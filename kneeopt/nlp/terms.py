@@ -137,6 +137,20 @@ class GroodSuntayTerm(ResidualTerm):
         gs = self.reference.grood_suntay()
         return {k: gs[:, j] / _SCALE[GS_UNITS[k]] for j, k in enumerate(GS_QUANTITIES)}
 
+    def offset_variable_names(self) -> dict[str, str]:
+        """The auxiliary variables [mm] of a free offset by axis (``'x'``...): one per weighted translation."""
+        if self.translation_offset != "free":
+            return {}
+        return {k[1]: f"{self.name}.offset_{k[1]}" for k in ("px", "py", "pz") if k in self.weights}
+
+    def offset_mm(self, auxiliary: dict) -> np.ndarray | None:
+        """The fitted offset (3,) [mm] from a solution's ``auxiliary`` values (an unweighted axis: 0), or None
+        when the offset is fixed."""
+        names = self.offset_variable_names()
+        if not names:
+            return None
+        return np.array([float(auxiliary[names[a]]) if a in names else 0.0 for a in "xyz"])
+
     def build(self, ctx) -> TermOutput:
         idx = list(range(ctx.n_samples)) if self.samples is None else self.samples
         if len(idx) != len(self.reference):
@@ -145,8 +159,8 @@ class GroodSuntayTerm(ResidualTerm):
         offset = None
         if self.translation_offset == "free":
             b = self.offset_bound_mm
-            offset = {k: ctx.add_variable(f"{self.name}.offset_{k[1]}", -b, b, 0.0, "mm")
-                      for k in ("px", "py", "pz") if k in self.weights}
+            offset = {f"p{axis}": ctx.add_variable(name, -b, b, 0.0, "mm")
+                      for axis, name in self.offset_variable_names().items()}
         n = len(idx)
         residual, errors, units = [], {}, {}
         model = {k: [] for k in GS_QUANTITIES}
@@ -156,7 +170,7 @@ class GroodSuntayTerm(ResidualTerm):
                 model[k].append(gs[k] / _SCALE[GS_UNITS[k]])
         for k in GS_QUANTITIES:
             xs = ca.vertcat(*model[k])
-            xr = ca.DM(ref[k])
+            xr = ctx.data(f"{self.name}.reference_{k}", ref[k])  # a CasADi parameter: re-solvable with new data
             if offset is not None and k in offset:
                 xr = xr + offset[k]
             e = xs - xr
@@ -203,6 +217,8 @@ class PoseTerm(ResidualTerm):
         res, erot, epos = [], [], []
         for k, i in enumerate(idx):
             T = ctx.pose(i, self.fixed, self.moving)
+            # the targets stay constants: as CasADi parameters they change IPOPT's rounding on the shipped
+            # 4-DoF problems (arredondo2019_mri: 1e-6 relative in the Gauss-Newton baseline that follows)
             Rt = ca.DM(self.targets.poses[k, :3, :3])
             pt = ca.DM(self.targets.poses[k, :3, 3])
             er = vee(Rt.T @ T.R) / DEG
@@ -245,7 +261,8 @@ class ProbeLengthTerm(ResidualTerm):
         idx = list(range(ctx.n_samples)) if self.samples is None else self.samples
         if len(idx) != len(self.lengths):
             raise DataError(f"term '{self.name}': {len(self.lengths)} lengths for {len(idx)} samples")
-        e = ca.vertcat(*[(ctx.probe_length(i, self.probe) - self.lengths[k]) / MM for k, i in enumerate(idx)])
+        target = ctx.data(f"{self.name}.lengths", self.lengths)  # [m], a CasADi parameter
+        e = ca.vertcat(*[(ctx.probe_length(i, self.probe) - target[k]) / MM for k, i in enumerate(idx)])
         return TermOutput(self.weight * e, {"length": e}, {"length": "mm"})
 
 

@@ -13,10 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..geometry import matrix_from_rpy, pose_from
-from ..kinematics.dh import rrpp_poses
-from ..motion import Motion
-from ..units import DEG, MM
+from ...geometry import matrix_from_rpy, pose_from
+from ...motion import Motion
+from ...units import DEG, MM
+from .dh import rrpp_poses
 from .ligaments import all_lengths
 from .model import LIGAMENTS, RADIUS, Insertions, table_6_6
 

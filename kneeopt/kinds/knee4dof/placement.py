@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DataError
-from ..geometry import inverse_pose, pose_from, rotation_angle
-from .fits import PlaneFit, fit_plane, project_onto_plane
-from .fits import fit_circle as fit_circle_2d
+from ...errors import DataError
+from ...geometry import inverse_pose, pose_from, rotation_angle
+from ...kinematics.fits import PlaneFit, fit_plane, project_onto_plane
+from ...kinematics.fits import fit_circle as fit_circle_2d
 
 
 class PlacementWarning(UserWarning):
