@@ -67,7 +67,8 @@ def flexion_from_matrix(R: npt.ArrayLike) -> FloatArray:
     twin is :func:`kneeopt.geometry.symbolic.flexion_from_matrix`.
     """
     R = np.asarray(R, dtype=float)
-    return np.arctan2(R[..., 1, 0], R[..., 1, 1])
+    alpha: FloatArray = np.arctan2(R[..., 1, 0], R[..., 1, 1])
+    return alpha
 
 
 def grood_suntay_from_poses(T: npt.ArrayLike) -> FloatArray:
