@@ -23,6 +23,7 @@ Values in files are SI (metres, radians), as everywhere in a mechanism file.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -131,20 +132,20 @@ class ParseContext(Protocol):
         """Add a new parameter; its name."""
 
 
-class ClosureSpec:
-    """The file element of one closure kind. Subclasses set ``kind`` and write ``parse``."""
+class ClosureSpec(ABC):
+    """The file element of one closure kind. Subclasses set ``kind`` and write ``parse`` and ``attributes``."""
 
     kind: str = ""
     #: keys of ``Closure.attrs`` that name parameters the closure adds
     parameter_keys: tuple[str, ...] = ()
 
+    @abstractmethod
     def parse(self, el, cx: ParseContext, name: str) -> Closure:
         """The closure of one ``<closure>`` element (validated; errors through ``cx.fail``)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def attributes(self, c: Closure, mech) -> list[tuple[str, Any]]:
         """The element's attributes after name and type, in order: (key, str | float | tuple of floats)."""
-        raise NotImplementedError
 
     def size(self, c: Closure) -> int:
         return 1
@@ -317,16 +318,18 @@ class CouplingSpec(ClosureSpec):
 # --------------------------------------------------------------------------- drivers
 
 
-class DriverSpec:
+class DriverSpec(ABC):
     """The file element of one ``<driver type="...">`` kind."""
 
     kind: str = ""
 
+    @abstractmethod
     def parse(self, el, cx: ParseContext, name: str):
-        raise NotImplementedError
+        """The driver of one ``<driver>`` element (validated; errors through ``cx.fail``)."""
 
+    @abstractmethod
     def attributes(self, d, mech) -> list[tuple[str, Any]]:
-        raise NotImplementedError
+        """The element's attributes after name and type, in order."""
 
 
 def register_driver_spec(cls):
