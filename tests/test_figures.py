@@ -113,3 +113,17 @@ def test_workspace_frames(knee_sweep, tmp_path):
 def test_motion_components(knee_sweep, tmp_path):
     fig = figures.plot_motion_components(knee_sweep.motion)
     _assert_drawn(fig, tmp_path, "components", min_lines=6)
+
+
+def test_a_constant_quantity_is_drawn_flat_not_as_magnified_noise():
+    import kneeopt
+    from kneeopt.viz.figures import plot_grood_suntay
+
+    alpha = np.radians(np.arange(0.0, 60.0, 5.0))
+    angles = np.column_stack([alpha, 0.1 * alpha, np.zeros_like(alpha)])
+    p = np.column_stack([0.01 * alpha, 1e-14 * np.sin(7 * alpha), np.full_like(alpha, 0.002)])  # py: round-off
+    fig = plot_grood_suntay({"m": kneeopt.Motion.from_grood_suntay(angles, p)})
+    spans = [np.subtract(*ax.get_ylim()[::-1]) for ax in fig.axes]
+    assert min(spans) >= 1e-3 - 1e-12  # py [mm] and gamma [deg] shown over at least 1e-3
+    lo, hi = fig.axes[4].get_ylim()
+    assert lo < 0.0 < hi

@@ -70,6 +70,7 @@ def plot_grood_suntay(curves: dict, path=None, title: str | None = None):
         ax.set_xlabel(r"flexion $\alpha$ [deg]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
+        _at_least_span(ax, 1e-3)
     if len(curves) > 1:
         axes[0, 0].legend(fontsize=8)
     if title:
@@ -78,6 +79,15 @@ def plot_grood_suntay(curves: dict, path=None, title: str | None = None):
     if path is not None:
         save(fig, path)
     return fig
+
+
+def _at_least_span(ax, span: float) -> None:
+    """Widen the y range to ``span`` (deg or mm) around its middle where the data are constant to round-off,
+    so that a quantity that does not change reads as a flat line, not as magnified 1e-11 noise."""
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - span / 2, mid + span / 2)
 
 
 def _monotonic_like(x) -> bool:
