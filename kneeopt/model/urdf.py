@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import math
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -113,20 +114,79 @@ def load_mechanism(path) -> Mechanism:
 def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
     """Parse URDF text with kneeopt elements (see :func:`load_mechanism`)."""
     rd = _Reader(source)
-    root = _parse_xml(text, source)
-    if root.tag != "robot":
-        rd.fail(f"root element is <{root.tag}>, expected <robot>", root)
-    name = root.get("name") or Path(source).stem
+    root = _read_robot_element(rd, text)
+    params = _ParameterTable(rd)
+    links = _read_links(rd, root)
+    link_names = [link.name for link in links]
+    joints = _read_joints(rd, root, link_names, params)
+    root_link = _find_root_link(rd, root, joints, link_names)
+    ordered = _order_tree(rd, root, joints, link_names, root_link)
+    kel = _find_kneeopt_element(rd, root)
+    parts = _read_kneeopt_element(rd, kel, link_names, joints, params, root_link)
+    _check_pivots(rd, kel, ordered, joints, parts.points)
+    fixed_link, moving_link = _settle_fixed_and_moving(rd, root, kel, link_names, parts.fixed_link, parts.moving_link)
+    anatomy = _read_anatomy(rd, kel, fixed_link, moving_link)
+    _check_with_yourdfpy(text, source)
+    mech = Mechanism(_robot_name(root, source), tuple(links), tuple(ordered), tuple(parts.points),
+                     tuple(parts.closures), tuple(parts.probes), tuple(parts.drivers), params.values,
+                     fixed_link, moving_link, source, anatomy=anatomy)
+    if not anatomy.declared:
+        _warn_assumed_anatomy(source, anatomy, fixed_link, moving_link)
+    return mech
 
-    params: dict[str, Parameter] = {}
 
-    def add_param(pname, value, unit, el, description=""):
-        if pname in params:
-            rd.fail(f"parameter name '{pname}' is defined twice", el)
-        params[pname] = Parameter(pname, float(value), unit, description)
+class _ParameterTable:
+    """The mechanism's named parameters, in the order the file defines them; a name is defined once."""
+
+    def __init__(self, rd: _Reader):
+        self._rd = rd
+        self.values: dict[str, Parameter] = {}
+
+    def add(self, pname, value, unit, el, description="") -> str:
+        if pname in self.values:
+            self._rd.fail(f"parameter name '{pname}' is defined twice", el)
+        self.values[pname] = Parameter(pname, float(value), unit, description)
         return pname
 
-    # ---------------------------------------------------------------- links
+
+@dataclass
+class _JointRead:
+    """One ``<joint>`` as read, with its element (for messages about it found later)."""
+
+    joint: Joint
+    el: object
+
+
+@dataclass
+class _KneeoptParts:
+    """What the ``<kneeopt>`` element declares (empty lists and the tree's root as fixed link without one)."""
+
+    fixed_link: str
+    moving_link: str | None
+    points: list[Point] = field(default_factory=list)
+    closures: list[Closure] = field(default_factory=list)
+    probes: list[Probe] = field(default_factory=list)
+    drivers: list[AngleDriver] = field(default_factory=list)
+
+
+# ------------------------------------------------------------------ robot, links and joints
+
+
+def _read_robot_element(rd: _Reader, text: str):
+    """The ``<robot>`` root element of the XML text."""
+    root = _parse_xml(text, rd.source)
+    if root.tag != "robot":
+        rd.fail(f"root element is <{root.tag}>, expected <robot>", root)
+    return root
+
+
+def _robot_name(root, source: str) -> str:
+    """``<robot name=...>``, else the file's stem."""
+    return root.get("name") or Path(source).stem
+
+
+def _read_links(rd: _Reader, root) -> list[Link]:
+    """The ``<link>`` elements, each kept as its XML text; names unique, at least one."""
     links: list[Link] = []
     seen = set()
     for el in root.findall("link"):
@@ -137,176 +197,281 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
         links.append(Link(lname, (_element_xml(el),)))
     if not links:
         rd.fail("no <link> elements", root)
-    link_names = [link.name for link in links]
+    return links
 
-    # ---------------------------------------------------------------- joints
-    raw_joints = root.findall("joint")
-    joints: dict[str, Joint] = {}
-    joint_el = {}
-    for el in raw_joints:
+
+def _read_joints(rd: _Reader, root, link_names: list[str], params: _ParameterTable) -> dict[str, _JointRead]:
+    """The ``<joint>`` elements by name, in file order; names unique."""
+    joints: dict[str, _JointRead] = {}
+    for el in root.findall("joint"):
         jname = rd.attr(el, "name")
         if jname in joints:
             rd.fail(f"joint '{jname}' is defined twice", el)
-        jtype = rd.attr(el, "type")
-        if jtype not in JOINT_TYPES:
-            rd.fail(f"joint type '{jtype}' is not supported; valid: {', '.join(JOINT_TYPES)}", el)
-        pe, ce = el.find("parent"), el.find("child")
-        if pe is None or ce is None:
-            rd.fail("a joint needs <parent link=...> and <child link=...>", el)
-        parent, child = rd.attr(pe, "link", el), rd.attr(ce, "link", el)
-        for role, ln, sub in (("parent", parent, pe), ("child", child, ce)):
-            if ln not in link_names:
-                rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", sub, el)
-        oe = el.find("origin")
-        xyz = rpy = (0.0, 0.0, 0.0)
-        if oe is not None:
-            xyz = rd.floats(oe, "xyz", 3, (0, 0, 0), el)
-            rpy = rd.floats(oe, "rpy", 3, (0, 0, 0), el)
-        ae = el.find("axis")
-        if jtype in ("spherical", "floating", "fixed") and ae is not None:
-            rd.fail(f"a {jtype} joint has no axis; remove <axis>", ae, el)
-        axis = (1.0, 0.0, 0.0)
-        if ae is not None:
-            axis = rd.floats(ae, "xyz", 3, None, el)
-            nrm = float(np.linalg.norm(axis))
-            if nrm < 1e-12:
-                rd.fail("axis must not be zero", ae, el)
-            axis = tuple(float(a) / nrm for a in axis)
-        lower = upper = None
-        le = el.find("limit")
-        if le is not None and jtype in ("revolute", "prismatic"):
-            if le.get("lower") is not None:
-                lower = rd.floats(le, "lower", 1, None, el)[0]
-            if le.get("upper") is not None:
-                upper = rd.floats(le, "upper", 1, None, el)[0]
-            if lower is not None and upper is not None and lower > upper:
-                rd.fail(f"limit lower={lower} is above upper={upper}", le, el)
-        pivot = None
-        pv = el.find("pivot")
-        if pv is not None:
-            pivot = (rd.attr(pv, "parent_point", el), rd.attr(pv, "child_point", el))
-            if any(abs(v) > 0 for v in xyz):
-                rd.fail("a joint with <pivot> takes its centre from the parent point: origin xyz must be zero", oe, el)
-        # with a pivot the centre comes from the points: only the reference orientation is a parameter
-        origin_names = tuple(
-            None if (pivot and k in "xyz") else f"{jname}_origin_{k}" for k in ORIGIN_KEYS
-        )
-        for pname, v, k in zip(origin_names, xyz + rpy, ORIGIN_KEYS):
-            if pname is not None:
-                add_param(pname, v, "m" if k in "xyz" else "rad", el, f"origin {k} of joint {jname}")
-        joints[jname] = Joint(jname, jtype, parent, child, origin_names, axis, lower, upper, pivot)
-        joint_el[jname] = el
+        joints[jname] = _JointRead(_read_joint(rd, el, jname, link_names, params), el)
+    return joints
 
-    # tree checks
+
+def _read_joint(rd: _Reader, el, jname: str, link_names: list[str], params: _ParameterTable) -> Joint:
+    """One ``<joint>``: type, links, origin, axis, limits and pivot; its origin values become parameters."""
+    jtype = rd.attr(el, "type")
+    if jtype not in JOINT_TYPES:
+        rd.fail(f"joint type '{jtype}' is not supported; valid: {', '.join(JOINT_TYPES)}", el)
+    parent, child = _read_joint_links(rd, el, link_names)
+    oe = el.find("origin")
+    xyz, rpy = _read_joint_origin(rd, el, oe)
+    axis = _read_joint_axis(rd, el, jtype)
+    lower, upper = _read_joint_limits(rd, el, jtype)
+    pivot = _read_joint_pivot(rd, el, oe, xyz)
+    # with a pivot the centre comes from the points: only the reference orientation is a parameter
+    origin_names = tuple(
+        None if (pivot and k in "xyz") else f"{jname}_origin_{k}" for k in ORIGIN_KEYS
+    )
+    for pname, v, k in zip(origin_names, xyz + rpy, ORIGIN_KEYS):
+        if pname is not None:
+            params.add(pname, v, "m" if k in "xyz" else "rad", el, f"origin {k} of joint {jname}")
+    return Joint(jname, jtype, parent, child, origin_names, axis, lower, upper, pivot)
+
+
+def _read_joint_links(rd: _Reader, el, link_names: list[str]) -> tuple[str, str]:
+    """``<parent link=...>`` and ``<child link=...>`` of a joint, both existing links."""
+    pe, ce = el.find("parent"), el.find("child")
+    if pe is None or ce is None:
+        rd.fail("a joint needs <parent link=...> and <child link=...>", el)
+    parent, child = rd.attr(pe, "link", el), rd.attr(ce, "link", el)
+    for role, ln, sub in (("parent", parent, pe), ("child", child, ce)):
+        if ln not in link_names:
+            rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", sub, el)
+    return parent, child
+
+
+def _read_joint_origin(rd: _Reader, el, oe) -> tuple[tuple, tuple]:
+    """``<origin xyz= rpy=>`` of a joint [m, rad]; zeros where absent."""
+    xyz = rpy = (0.0, 0.0, 0.0)
+    if oe is not None:
+        xyz = rd.floats(oe, "xyz", 3, (0, 0, 0), el)
+        rpy = rd.floats(oe, "rpy", 3, (0, 0, 0), el)
+    return xyz, rpy
+
+
+def _read_joint_axis(rd: _Reader, el, jtype: str) -> tuple[float, float, float]:
+    """The unit ``<axis xyz=>`` of a joint; x where absent; refused for joints without an axis."""
+    ae = el.find("axis")
+    if jtype in ("spherical", "floating", "fixed") and ae is not None:
+        rd.fail(f"a {jtype} joint has no axis; remove <axis>", ae, el)
+    axis = (1.0, 0.0, 0.0)
+    if ae is not None:
+        axis = rd.floats(ae, "xyz", 3, None, el)
+        nrm = float(np.linalg.norm(axis))
+        if nrm < 1e-12:
+            rd.fail("axis must not be zero", ae, el)
+        axis = tuple(float(a) / nrm for a in axis)
+    return axis
+
+
+def _read_joint_limits(rd: _Reader, el, jtype: str) -> tuple[float | None, float | None]:
+    """``<limit lower= upper=>`` of a revolute or prismatic joint (None where absent)."""
+    lower = upper = None
+    le = el.find("limit")
+    if le is not None and jtype in ("revolute", "prismatic"):
+        if le.get("lower") is not None:
+            lower = rd.floats(le, "lower", 1, None, el)[0]
+        if le.get("upper") is not None:
+            upper = rd.floats(le, "upper", 1, None, el)[0]
+        if lower is not None and upper is not None and lower > upper:
+            rd.fail(f"limit lower={lower} is above upper={upper}", le, el)
+    return lower, upper
+
+
+def _read_joint_pivot(rd: _Reader, el, oe, xyz) -> tuple[str, str] | None:
+    """``<pivot parent_point= child_point=>`` of a joint (names only; checked with the points)."""
+    pv = el.find("pivot")
+    if pv is None:
+        return None
+    pivot = (rd.attr(pv, "parent_point", el), rd.attr(pv, "child_point", el))
+    if any(abs(v) > 0 for v in xyz):
+        rd.fail("a joint with <pivot> takes its centre from the parent point: origin xyz must be zero", oe, el)
+    return pivot
+
+
+# ------------------------------------------------------------------ the tree
+
+
+def _find_root_link(rd: _Reader, root, joints: dict[str, _JointRead], link_names: list[str]) -> str:
+    """The one link that is no joint's child; each link the child of at most one joint."""
     children = {}
-    for j in joints.values():
+    for jr in joints.values():
+        j = jr.joint
         if j.child in children:
-            rd.fail(f"link '{j.child}' is the child of two joints ('{children[j.child]}' and '{j.name}')", joint_el[j.name])
+            rd.fail(f"link '{j.child}' is the child of two joints ('{children[j.child]}' and '{j.name}')", jr.el)
         children[j.child] = j.name
     roots = [ln for ln in link_names if ln not in children]
     if len(roots) != 1:
         rd.fail(f"the links must form one tree with one root; roots found: {', '.join(roots) or 'none (a cycle)'}", root)
+    return roots[0]
+
+
+def _order_tree(rd: _Reader, root, joints: dict[str, _JointRead], link_names: list[str], root_link: str) -> list[Joint]:
+    """The joints breadth-first from the root link; no cycles, every link reached."""
     ordered: list[Joint] = []
-    frontier = [roots[0]]
+    frontier = [root_link]
     while frontier:
         ln = frontier.pop(0)
-        for j in joints.values():
-            if j.parent == ln:
-                ordered.append(j)
-                frontier.append(j.child)
+        for jr in joints.values():
+            if jr.joint.parent == ln:
+                ordered.append(jr.joint)
+                frontier.append(jr.joint.child)
     if len(ordered) != len(joints):
         rd.fail("the joints form a cycle; cut loops with <kneeopt> closures instead", root)
-    unreachable = set(link_names) - {roots[0]} - {j.child for j in ordered}
+    unreachable = set(link_names) - {root_link} - {j.child for j in ordered}
     if unreachable:
         rd.fail(f"links not connected to the tree: {', '.join(sorted(unreachable))}", root)
+    return ordered
 
-    # ---------------------------------------------------------------- kneeopt elements
+
+# ------------------------------------------------------------------ the <kneeopt> element
+
+
+_KNEEOPT_CHILDREN = {"point", "closure", "probe", "driver", "bone"}
+
+
+def _find_kneeopt_element(rd: _Reader, root):
+    """The one ``<kneeopt>`` element, or None."""
     kn = root.findall("kneeopt")
     if len(kn) > 1:
         rd.fail("only one <kneeopt> element is allowed", kn[1])
-    kel = kn[0] if kn else None
+    return kn[0] if kn else None
+
+
+def _read_kneeopt_element(rd: _Reader, kel, link_names: list[str], joints: dict[str, _JointRead],
+                          params: _ParameterTable, root_link: str) -> _KneeoptParts:
+    """Children, version, fixed and moving links, points, closures, probes and drivers of ``<kneeopt>``."""
+    if kel is None:
+        return _KneeoptParts(root_link, None)
+    _check_kneeopt_children(rd, kel)
+    _check_version(rd, kel)
+    fixed_link, moving_link = _read_fixed_and_moving(rd, kel, link_names, root_link)
+    points = _read_points(rd, kel, link_names, params)
+    cx = _SpecContext(rd, {p.name for p in points}, params, {n: jr.joint for n, jr in joints.items()})
+    closures, taken = _read_closures(rd, kel, cx)
+    probes, taken = _read_probes(rd, kel, cx, taken)
+    drivers = _read_drivers(rd, kel, cx, taken, joints)
+    return _KneeoptParts(fixed_link, moving_link, points, closures, probes, drivers)
+
+
+def _check_kneeopt_children(rd: _Reader, kel) -> None:
+    """Every child element of ``<kneeopt>`` is one this reader knows (comments are skipped)."""
+    for child in kel:
+        if not isinstance(child.tag, str):
+            continue
+        if child.tag not in _KNEEOPT_CHILDREN:
+            rd.fail(f"unknown element <{child.tag}> in <kneeopt>; valid: {', '.join(sorted(_KNEEOPT_CHILDREN))}", child)
+
+
+def _check_version(rd: _Reader, kel) -> None:
+    """``<kneeopt version=...>`` is one of :data:`SUPPORTED_VERSIONS` (absent reads as "1")."""
+    version = kel.get("version")
+    if version is not None and version.strip() not in SUPPORTED_VERSIONS:
+        rd.fail(f"version='{version}' is not a <kneeopt> format version this kneeopt reads; valid: "
+                f"{', '.join(SUPPORTED_VERSIONS)}", kel)
+
+
+def _read_fixed_and_moving(rd: _Reader, kel, link_names: list[str], root_link: str) -> tuple[str, str | None]:
+    """``<kneeopt fixed= moving=>``: existing links; fixed defaults to the tree's root, moving to None."""
+    fixed_link = kel.get("fixed", root_link)
+    moving_link = kel.get("moving")
+    for role, ln in (("fixed", fixed_link), ("moving", moving_link)):
+        if ln is not None and ln not in link_names:
+            rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", kel)
+    return fixed_link, moving_link
+
+
+def _read_points(rd: _Reader, kel, link_names: list[str], params: _ParameterTable) -> list[Point]:
+    """The ``<point>`` elements; each coordinate [m] becomes a parameter."""
     points: list[Point] = []
+    point_names: set[str] = set()
+    for el in kel.findall("point"):
+        pname = rd.attr(el, "name")
+        if pname in point_names or pname in link_names:
+            rd.fail(f"point name '{pname}' is already used by a {'point' if pname in point_names else 'link'}", el)
+        point_names.add(pname)
+        ln = rd.attr(el, "link")
+        if ln not in link_names:
+            rd.fail(f"link '{ln}' does not exist; links: {', '.join(link_names)}", el)
+        xyz = rd.floats(el, "xyz", 3)
+        prefix = el.get("param", pname.lower())
+        pnames = tuple(params.add(f"{prefix}_{k}", v, "m", el, f"{k} of point {pname} in {ln}") for k, v in zip("xyz", xyz))
+        points.append(Point(pname, ln, pnames))
+    return points
+
+
+def _read_closures(rd: _Reader, kel, cx: _SpecContext) -> tuple[list[Closure], frozenset[str]]:
+    """The ``<closure>`` elements, each parsed by its kind's spec; the closures and their names."""
     closures: list[Closure] = []
+    names: set[str] = set()
+    for el in kel.findall("closure"):
+        cname = rd.attr(el, "name")
+        if cname in names:
+            rd.fail(f"closure name '{cname}' is defined twice", el)
+        names.add(cname)
+        kind = rd.attr(el, "type")
+        if kind not in CLOSURE_SPECS:
+            rd.fail(f"closure type '{kind}' is not supported; valid: {', '.join(CLOSURE_SPECS)}", el)
+        closures.append(CLOSURE_SPECS[kind].parse(el, cx, cname))
+    return closures, frozenset(names)
+
+
+def _read_probes(rd: _Reader, kel, cx: _SpecContext, taken: frozenset[str]) -> tuple[list[Probe], frozenset[str]]:
+    """The ``<probe>`` elements (names not in ``taken``); the probes and ``taken`` with their names."""
     probes: list[Probe] = []
+    names = set(taken)
+    for el in kel.findall("probe"):
+        pname = rd.attr(el, "name")
+        if pname in names:
+            rd.fail(f"name '{pname}' is already used", el)
+        names.add(pname)
+        probes.append(Probe(pname, cx.point(el, "point1"), cx.point(el, "point2")))
+    return probes, frozenset(names)
+
+
+def _read_drivers(rd: _Reader, kel, cx: _SpecContext, taken: frozenset[str],
+                  joints: dict[str, _JointRead]) -> list[AngleDriver]:
+    """The ``<driver>`` elements (names neither in ``taken`` nor joints'), each parsed by its type's spec."""
     drivers: list[AngleDriver] = []
-    fixed_link = roots[0]
-    moving_link = None
-    if kel is not None:
-        known = {"point", "closure", "probe", "driver", "bone"}
-        for child in kel:
-            if not isinstance(child.tag, str):
-                continue
-            if child.tag not in known:
-                rd.fail(f"unknown element <{child.tag}> in <kneeopt>; valid: {', '.join(sorted(known))}", child)
-        version = kel.get("version")
-        if version is not None and version.strip() not in SUPPORTED_VERSIONS:
-            rd.fail(f"version='{version}' is not a <kneeopt> format version this kneeopt reads; valid: "
-                    f"{', '.join(SUPPORTED_VERSIONS)}", kel)
-        fixed_link = kel.get("fixed", fixed_link)
-        moving_link = kel.get("moving")
-        for role, ln in (("fixed", fixed_link), ("moving", moving_link)):
-            if ln is not None and ln not in link_names:
-                rd.fail(f"{role} link '{ln}' does not exist; links: {', '.join(link_names)}", kel)
-        point_names: set[str] = set()
-        for el in kel.findall("point"):
-            pname = rd.attr(el, "name")
-            if pname in point_names or pname in link_names:
-                rd.fail(f"point name '{pname}' is already used by a {'point' if pname in point_names else 'link'}", el)
-            point_names.add(pname)
-            ln = rd.attr(el, "link")
-            if ln not in link_names:
-                rd.fail(f"link '{ln}' does not exist; links: {', '.join(link_names)}", el)
-            xyz = rd.floats(el, "xyz", 3)
-            prefix = el.get("param", pname.lower())
-            pnames = tuple(add_param(f"{prefix}_{k}", v, "m", el, f"{k} of point {pname} in {ln}") for k, v in zip("xyz", xyz))
-            points.append(Point(pname, ln, pnames))
+    names = set(taken)
+    for el in kel.findall("driver"):
+        dname = rd.attr(el, "name")
+        if dname in names or dname in joints:
+            rd.fail(f"name '{dname}' is already used", el)
+        names.add(dname)
+        dtype = el.get("type", "angle")
+        if dtype not in DRIVER_SPECS:
+            rd.fail(f"driver type '{dtype}' is not supported; valid: {', '.join(DRIVER_SPECS)} "
+                    "(joint coordinates and 'flexion' are built in)", el)
+        drivers.append(DRIVER_SPECS[dtype].parse(el, cx, dname))
+    return drivers
 
-        def need_point(el, attr):
-            pn = rd.attr(el, attr)
-            if pn not in point_names:
-                rd.fail(f"{attr}='{pn}' is not a point; points: {', '.join(sorted(point_names))}", el)
-            return pn
 
-        cx = _SpecContext(rd, need_point, add_param, joints)
-        names_used: set[str] = set()
-        for el in kel.findall("closure"):
-            cname = rd.attr(el, "name")
-            if cname in names_used:
-                rd.fail(f"closure name '{cname}' is defined twice", el)
-            names_used.add(cname)
-            kind = rd.attr(el, "type")
-            if kind not in CLOSURE_SPECS:
-                rd.fail(f"closure type '{kind}' is not supported; valid: {', '.join(CLOSURE_SPECS)}", el)
-            closures.append(CLOSURE_SPECS[kind].parse(el, cx, cname))
-        for el in kel.findall("probe"):
-            pname = rd.attr(el, "name")
-            if pname in names_used:
-                rd.fail(f"name '{pname}' is already used", el)
-            names_used.add(pname)
-            probes.append(Probe(pname, need_point(el, "point1"), need_point(el, "point2")))
-        for el in kel.findall("driver"):
-            dname = rd.attr(el, "name")
-            if dname in names_used or dname in joints:
-                rd.fail(f"name '{dname}' is already used", el)
-            names_used.add(dname)
-            dtype = el.get("type", "angle")
-            if dtype not in DRIVER_SPECS:
-                rd.fail(f"driver type '{dtype}' is not supported; valid: {', '.join(DRIVER_SPECS)} "
-                        "(joint coordinates and 'flexion' are built in)", el)
-            drivers.append(DRIVER_SPECS[dtype].parse(el, cx, dname))
-        for j in ordered:
-            if j.pivot:
-                pp, cp = j.pivot
-                for role, pn, ln in (("parent_point", pp, j.parent), ("child_point", cp, j.child)):
-                    if pn not in point_names:
-                        rd.fail(f"pivot {role}='{pn}' is not a point; points: {', '.join(sorted(point_names))}", joint_el[j.name])
-                    lk = next(p.link for p in points if p.name == pn)
-                    if lk != ln:
-                        rd.fail(f"pivot {role}='{pn}' is on link '{lk}', expected '{ln}'", joint_el[j.name])
-    else:
-        for j in ordered:
-            if j.pivot:
-                rd.fail("pivot points need a <kneeopt> element that defines them", joint_el[j.name])
+def _check_pivots(rd: _Reader, kel, ordered: list[Joint], joints: dict[str, _JointRead], points: list[Point]) -> None:
+    """Each joint pivot names a point on the joint's parent (parent_point) and child (child_point) links."""
+    point_links = {p.name: p.link for p in points}
+    for j in ordered:
+        if not j.pivot:
+            continue
+        el = joints[j.name].el
+        if kel is None:
+            rd.fail("pivot points need a <kneeopt> element that defines them", el)
+        pp, cp = j.pivot
+        for role, pn, ln in (("parent_point", pp, j.parent), ("child_point", cp, j.child)):
+            if pn not in point_links:
+                rd.fail(f"pivot {role}='{pn}' is not a point; points: {', '.join(sorted(point_links))}", el)
+            lk = point_links[pn]
+            if lk != ln:
+                rd.fail(f"pivot {role}='{pn}' is on link '{lk}', expected '{ln}'", el)
+
+
+def _settle_fixed_and_moving(rd: _Reader, root, kel, link_names: list[str], fixed_link: str,
+                             moving_link: str | None) -> tuple[str, str]:
+    """The fixed and the moving link: the moving one defaults to the only other link; they differ."""
     if moving_link is None:
         others = [ln for ln in link_names if ln != fixed_link]
         if len(others) != 1:
@@ -314,19 +479,7 @@ def parse_mechanism(text: str, source: str = "<string>") -> Mechanism:
         moving_link = others[0]
     if fixed_link == moving_link:
         rd.fail("fixed and moving links must differ", kel)
-    anatomy = _read_anatomy(rd, kel, fixed_link, moving_link)
-
-    _check_with_yourdfpy(text, source)
-    mech = Mechanism(name, tuple(links), tuple(ordered), tuple(points), tuple(closures), tuple(probes), tuple(drivers),
-                     params, fixed_link, moving_link, source, anatomy=anatomy)
-    if not anatomy.declared:
-        why = "the links so named" if {fixed_link, moving_link} == {"femur", "tibia"} else "femur = moving, tibia = fixed"
-        warnings.warn(
-            f"{source}: <kneeopt> does not name its bones; assuming femur='{anatomy.femur}', tibia='{anatomy.tibia}' "
-            f"({why}), a right knee, link frames x anterior, y proximal, z lateral. Declare them with "
-            f"<kneeopt femur=\"LINK\" tibia=\"LINK\" side=\"right|left\"> (and <bone link=\"LINK\" anterior=\"x\" "
-            f"proximal=\"y\" lateral=\"z\"/> for a link frame that is not so)", AnatomyWarning, stacklevel=3)
-    return mech
+    return fixed_link, moving_link
 
 
 def _read_anatomy(rd: _Reader, kel, fixed_link: str, moving_link: str) -> Anatomy:
@@ -352,6 +505,12 @@ def _read_anatomy(rd: _Reader, kel, fixed_link: str, moving_link: str) -> Anatom
     side = "right" if side is None else side.strip()
     if side not in SIDES:
         rd.fail(f"side='{side}' is not valid; valid: {', '.join(SIDES)}", kel)
+    axes = _read_bone_axes(rd, kel, bones_el, femur, tibia, side)
+    return Anatomy(femur, tibia, side, axes.get("femur", np.eye(3)), axes.get("tibia", np.eye(3)), True)
+
+
+def _read_bone_axes(rd: _Reader, kel, bones_el: list, femur: str, tibia: str, side: str) -> dict[str, np.ndarray]:
+    """The ``<bone link= anterior= proximal= lateral=>`` elements: ``{"femur"|"tibia": axes}``, at most one each."""
     axes = {}
     for el in bones_el:
         link = rd.attr(el, "link", kel)
@@ -369,7 +528,17 @@ def _read_anatomy(rd: _Reader, kel, fixed_link: str, moving_link: str) -> Anatom
             axes[bone] = bone_axes(*dirs, side=side)
         except ValueError as exc:
             rd.fail(f"<bone link='{link}'>: {exc}", el, kel)
-    return Anatomy(femur, tibia, side, axes.get("femur", np.eye(3)), axes.get("tibia", np.eye(3)), True)
+    return axes
+
+
+def _warn_assumed_anatomy(source: str, anatomy: Anatomy, fixed_link: str, moving_link: str) -> None:
+    """An AnatomyWarning that the file names no bones, saying what is assumed; shown at parse_mechanism's caller."""
+    why = "the links so named" if {fixed_link, moving_link} == {"femur", "tibia"} else "femur = moving, tibia = fixed"
+    warnings.warn(
+        f"{source}: <kneeopt> does not name its bones; assuming femur='{anatomy.femur}', tibia='{anatomy.tibia}' "
+        f"({why}), a right knee, link frames x anterior, y proximal, z lateral. Declare them with "
+        f"<kneeopt femur=\"LINK\" tibia=\"LINK\" side=\"right|left\"> (and <bone link=\"LINK\" anterior=\"x\" "
+        f"proximal=\"y\" lateral=\"z\"/> for a link frame that is not so)", AnatomyWarning, stacklevel=4)
 
 
 def _element_xml(el) -> str:
@@ -425,8 +594,8 @@ def _attributes(items) -> str:
 class _SpecContext:
     """What a closure or driver spec (:mod:`kneeopt.model.kinds`) may ask the loader for."""
 
-    def __init__(self, rd, need_point, add_param, joints):
-        self._rd, self._need_point, self._add_param, self._joints = rd, need_point, add_param, joints
+    def __init__(self, rd: _Reader, point_names: set[str], params: _ParameterTable, joints: dict[str, Joint]):
+        self._rd, self._point_names, self._params, self._joints = rd, point_names, params, joints
 
     def fail(self, message, el):
         self._rd.fail(message, el)
@@ -447,7 +616,10 @@ class _SpecContext:
         return self._rd.attr(el, name)
 
     def point(self, el, attr):
-        return self._need_point(el, attr)
+        pn = self._rd.attr(el, attr)
+        if pn not in self._point_names:
+            self._rd.fail(f"{attr}='{pn}' is not a point; points: {', '.join(sorted(self._point_names))}", el)
+        return pn
 
     def joint(self, el, attr):
         jn = self._rd.attr(el, attr)
@@ -456,7 +628,7 @@ class _SpecContext:
         return self._joints[jn]
 
     def parameter(self, el, name, value, unit, description):
-        return self._add_param(name, value, unit, el, description)
+        return self._params.add(name, value, unit, el, description)
 
 
 def mechanism_to_urdf(mech: Mechanism) -> str:
