@@ -26,19 +26,40 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict, Unpack
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import DataError
 from .geometry import Anatomy, grood_suntay_from_poses, matrix_from_grood_suntay
+from .geometry.rotations import FloatArray
 from .units import DEG, MM
+
+if TYPE_CHECKING:
+    from .files import StrPath
 
 R_COLUMNS = [f"r{i}{j}" for i in (1, 2, 3) for j in (1, 2, 3)]
 #: largest |R^T R - I| accepted for a rotation (a motion CSV writes 17 digits)
 ORTHONORMAL_TOL = 1e-6
 GS_COLUMNS = ["alpha_deg", "beta_deg", "gamma_deg", "px_mm", "py_mm", "pz_mm"]
+
+
+
+class MotionFields(TypedDict, total=False):
+    """The keyword arguments of :class:`Motion` after ``poses`` (for :meth:`Motion.from_grood_suntay`)."""
+
+    driver: FloatArray | None
+    driver_name: str | None
+    driver_unit: str | None
+    fixed_frame: str
+    moving_frame: str
+    time: FloatArray | None
+    meta: dict[str, object]
+    anatomy: Anatomy | None
 
 
 @dataclass(frozen=True)
@@ -63,17 +84,17 @@ class Motion:
         the tibia frame, both ISB-like (the meaning motions had before anatomy existed).
     """
 
-    poses: np.ndarray
-    driver: np.ndarray | None = None
+    poses: FloatArray
+    driver: FloatArray | None = None
     driver_name: str | None = None
     driver_unit: str | None = None
     fixed_frame: str = "fixed"
     moving_frame: str = "moving"
-    time: np.ndarray | None = None
-    meta: dict = field(default_factory=dict, compare=False)
+    time: FloatArray | None = None
+    meta: dict[str, object] = field(default_factory=dict, compare=False)
     anatomy: Anatomy | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.anatomy is not None:
             self.anatomy.femur_is_fixed(self.fixed_frame, self.moving_frame)  # DataError unless the two bones
         poses = np.asarray(self.poses, dtype=float)
@@ -104,20 +125,21 @@ class Motion:
                 object.__setattr__(self, name, v)
 
     def __len__(self) -> int:
-        return self.poses.shape[0]
+        n: int = self.poses.shape[0]
+        return n
 
     # ------------------------------------------------------------------ views
     @property
-    def rotations(self) -> np.ndarray:
+    def rotations(self) -> FloatArray:
         """(n, 3, 3) rotations of the moving frame in the fixed frame."""
         return self.poses[:, :3, :3]
 
     @property
-    def translations(self) -> np.ndarray:
+    def translations(self) -> FloatArray:
         """(n, 3) origins of the moving frame in the fixed frame [m]."""
         return self.poses[:, :3, 3]
 
-    def grood_suntay(self) -> np.ndarray:
+    def grood_suntay(self) -> FloatArray:
         """(n, 6): alpha, beta, gamma [rad], px, py, pz [m] (seed 000 Eq. 2.16-2.19).
 
         With an anatomy: of ``T_tibia_femur`` in the bones' anatomical frames, whichever bone is
@@ -138,7 +160,7 @@ class Motion:
             self.moving_frame, self.fixed_frame, self.time, dict(self.meta), self.anatomy,
         )
 
-    def subset(self, index) -> Motion:
+    def subset(self, index: npt.ArrayLike) -> Motion:
         idx = np.asarray(index)
         if idx.size == 0:
             idx = idx.astype(int)
@@ -150,7 +172,8 @@ class Motion:
         )
 
     @classmethod
-    def from_grood_suntay(cls, angles_rad, p_m, **kwargs) -> Motion:
+    def from_grood_suntay(cls, angles_rad: npt.ArrayLike, p_m: npt.ArrayLike,
+                          **kwargs: Unpack[MotionFields]) -> Motion:
         """Build from (n, 3) Grood-Suntay angles [rad] and (n, 3) translations [m].
 
         With ``anatomy=`` (and ``fixed_frame``, ``moving_frame`` the two bones) the values are
@@ -170,7 +193,7 @@ class Motion:
         return cls(poses, **kwargs)
 
     # ------------------------------------------------------------------ CSV
-    def to_csv_text(self, extra_columns: dict[str, np.ndarray] | None = None) -> str:
+    def to_csv_text(self, extra_columns: Mapping[str, npt.ArrayLike] | None = None) -> str:
         """The CSV text of this motion (see the module docstring)."""
         buf = io.StringIO()
         buf.write(f"# fixed_frame={self.fixed_frame}\n# moving_frame={self.moving_frame}\n")
@@ -197,7 +220,7 @@ class Motion:
             row = [str(i)]
             if self.time is not None:
                 row.append(f"{self.time[i]:.9g}")
-            if dcol:
+            if dcol and self.driver is not None:
                 scale = MM if self.driver_unit == "m" else DEG
                 row.append(f"{self.driver[i] / scale:.12g}")
             row += [f"{gs[i, k] / DEG:.12g}" for k in range(3)]
@@ -207,21 +230,21 @@ class Motion:
             w.writerow(row)
         return buf.getvalue()
 
-    def to_csv(self, path, extra_columns: dict[str, np.ndarray] | None = None) -> Path:
+    def to_csv(self, path: StrPath, extra_columns: Mapping[str, npt.ArrayLike] | None = None) -> Path:
         """Write atomically to ``path``."""
         from .files import atomic_write_text
 
         return atomic_write_text(path, self.to_csv_text(extra_columns))
 
     @classmethod
-    def from_csv(cls, path) -> Motion:
+    def from_csv(cls, path: StrPath) -> Motion:
         """Read a motion CSV; errors name the file, the row and the column."""
         from .files import read_text
 
         path = Path(path)
         text = read_text(path, "motion file", kind="a motion file (CSV)")
         meta: dict[str, str] = {}
-        lines = []
+        lines: list[str] = []
         for line in text.splitlines():
             if line.startswith("#"):
                 if "=" in line:
@@ -248,7 +271,7 @@ class Motion:
                 f"either r11..r33 or alpha_deg, beta_deg, gamma_deg"
             )
 
-        def number(r, name, lineno):
+        def number(r: list[str], name: str, lineno: int) -> float:
             try:
                 v = float(r[col[name]])
             except (ValueError, IndexError):
@@ -267,7 +290,7 @@ class Motion:
         n = len(body)
         poses = np.tile(np.eye(4), (n, 1, 1))
         gs_rows = np.zeros((n, 6))
-        driver = None
+        driver: FloatArray | None = None
         dname = next((c for c in ("driver_deg", "driver_mm") if c in col), None)
         if dname:
             driver = np.empty(n)
@@ -293,7 +316,7 @@ class Motion:
             poses[i, :3, :3] = R
             poses[i, :3, 3] = p
             gs_rows[i, 3:] = p
-            if dname:
+            if dname and driver is not None:
                 driver[i] = number(r, dname, lineno) * (DEG if dname == "driver_deg" else MM)
             if time is not None:
                 time[i] = number(r, "time_s", lineno)
@@ -327,7 +350,8 @@ def _written_tolerance_deg(text: str) -> float:
     return max(0.5 * 10.0**exponent, 1e-9)
 
 
-def _check_angle_columns(path, motion: Motion, body, col, names) -> None:
+def _check_angle_columns(path: StrPath, motion: Motion, body: list[list[str]], col: dict[str, int],
+                         names: Collection[str]) -> None:
     """Angle columns written next to r11..r33 must be the rotation's Grood-Suntay angles.
 
     They are compared with :meth:`Motion.grood_suntay` (the function the writer uses to produce

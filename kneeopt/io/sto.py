@@ -12,11 +12,16 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import DataError, UnknownNameError
+from ..geometry.rotations import FloatArray
 from ..motion import Motion
+
+if TYPE_CHECKING:
+    from ..files import StrPath
 
 _SUFFIXES = [f"_T{i}{j}" for i in range(1, 5) for j in range(1, 5)]
 #: largest |R^T R - I| of a body transform's rotation: the JAM MRI trial's rotations are orthonormal
@@ -45,14 +50,14 @@ class StoTable:
     source : str
     """
 
-    header: dict
-    columns: list
-    data: np.ndarray
+    header: dict[str, str]
+    columns: list[str]
+    data: FloatArray
     source: str = ""
-    meta: dict = field(default_factory=dict, compare=False)
+    meta: dict[str, list[int]] = field(default_factory=dict, compare=False)
 
     @property
-    def time(self) -> np.ndarray:
+    def time(self) -> FloatArray:
         """(n,) the first column (OpenSim's time; a frame number in some files)."""
         return self.data[:, 0]
 
@@ -62,7 +67,7 @@ class StoTable:
         names = [c[: -len("_T11")] for c in self.columns if c.endswith("_T11")]
         return [b for b in names if all(b + s in self.columns for s in _SUFFIXES)]
 
-    def transforms(self, body: str) -> np.ndarray:
+    def transforms(self, body: str) -> FloatArray:
         """(n, 4, 4) ground-from-body transforms ``T_ground_body`` [m] of one body."""
         if body not in self.bodies:
             partial = [c for c in self.columns if c.startswith(body + "_T")]
@@ -74,7 +79,7 @@ class StoTable:
             err.args = (f"{self.source}: {err.args[0]} (a body is 16 columns {body}_T11 ... {body}_T44)",)
             raise err
         idx = [self.columns.index(body + s) for s in _SUFFIXES]
-        T = self.data[:, idx].reshape(-1, 4, 4)
+        T: FloatArray = self.data[:, idx].reshape(-1, 4, 4)
         bottom = np.abs(T[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=1)
         if (bottom > 1e-9).any():
             i = int(np.argmax(bottom))
@@ -99,7 +104,7 @@ class StoTable:
         return lines[frame] if lines else f"of frame {frame}"
 
 
-def read_sto(path) -> StoTable:
+def read_sto(path: StrPath) -> StoTable:
     """Parse an OpenSim ``.sto`` file.
 
     Raises
@@ -133,8 +138,8 @@ def read_sto(path) -> StoTable:
     if not body:
         raise DataError(f"{path}: no column names after 'endheader'")
     columns = [c.strip() for c in body[0][1].split("\t")]
-    rows = []
-    linenos = []
+    rows: list[list[float]] = []
+    linenos: list[int] = []
     for lineno, ln in body[1:]:
         linenos.append(lineno)
         parts = ln.split("\t")
@@ -151,7 +156,7 @@ def read_sto(path) -> StoTable:
         rows.append(vals)
     if not rows:
         raise DataError(f"{path}: no data rows")
-    data = np.array(rows)
+    data: FloatArray = np.array(rows)
     for key, actual in (("nRows", len(rows)), ("nColumns", len(columns))):
         if key in header:
             try:
@@ -172,7 +177,7 @@ def _is_number(x: str) -> bool:
         return False
 
 
-def read_sto_motion(path, fixed_body: str, moving_body: str, *, fixed_frame: str | None = None,
+def read_sto_motion(path: StrPath, fixed_body: str, moving_body: str, *, fixed_frame: str | None = None,
                     moving_frame: str | None = None,
                     max_translation_m: float | None = MAX_KNEE_TRANSLATION_M) -> Motion:
     """The pose of ``moving_body`` relative to ``fixed_body``, frame by frame, as a :class:`Motion`.

@@ -2,28 +2,37 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from ..files import atomic_write_json, atomic_write_text
+from ..files import StrPath, atomic_write_json, atomic_write_text
 from ..units import display_unit, to_display
 
+if TYPE_CHECKING:
+    from ..geometry import Anatomy
+    from ..kinematics.sweep import SweepResult
 
-def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = None) -> dict:
+
+def sweep_summary(result: SweepResult, elapsed_s: float | None = None,
+                  hold: Mapping[str, float] | None = None) -> dict[str, object]:
     """The content of ``sweep.json``."""
     unit = result.driver_unit
     du = display_unit(unit)
-    summary = {
+    # Mechanism.__post_init__ fills in the anatomy: never None on a built mechanism
+    anatomy = cast("Anatomy", result.mech.anatomy)
+    summary: dict[str, object] = {
         "model": result.mech.name,
         "source": result.mech.source,
         "fixed_link": result.mech.fixed_link,
         "moving_link": result.mech.moving_link,
-        "femur": result.mech.anatomy.femur,
-        "tibia": result.mech.anatomy.tibia,
-        "side": result.mech.anatomy.side,
-        "anatomy": "declared" if result.mech.anatomy.declared else "assumed",
-        "bone_axes": {b: {k: v.tolist() for k, v in result.mech.anatomy.directions(b).items()} for b in ("femur", "tibia")},
+        "femur": anatomy.femur,
+        "tibia": anatomy.tibia,
+        "side": anatomy.side,
+        "anatomy": "declared" if anatomy.declared else "assumed",
+        "bone_axes": {b: {k: v.tolist() for k, v in anatomy.directions(b).items()} for b in ("femur", "tibia")},
         "driver": result.driver,
         "driver_unit": du,
         f"feasible_intervals_{du}": [[to_display(a, unit), to_display(b, unit)] for a, b in result.intervals],
@@ -46,7 +55,8 @@ def sweep_summary(result, elapsed_s: float | None = None, hold: dict | None = No
     return summary
 
 
-def write_sweep(result, out_dir, *, elapsed_s: float | None = None, hold_display: dict | None = None) -> dict[str, Path]:
+def write_sweep(result: SweepResult, out_dir: StrPath, *, elapsed_s: float | None = None,
+                hold_display: Mapping[str, float] | None = None) -> dict[str, Path]:
     """Write ``sweep.csv`` and ``sweep.json`` into ``out_dir``, each atomically.
 
     The figure ``sweep.png`` is a view: :func:`kneeopt.viz.figures.plot_sweep` draws it.

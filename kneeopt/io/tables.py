@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
-from ..files import read_text
+from ..files import StrPath, read_text
+from ..geometry.rotations import FloatArray
 
 
-def read_table(path, what: str = "table") -> tuple[list[str], list[list[str]]]:
+def read_table(path: StrPath, what: str = "table") -> tuple[list[str], list[list[str]]]:
     """Header (stripped names) and data rows of a CSV file, blank and '#' lines left out.
 
     Rows are numbered from 2 in messages (the header is row 1).
@@ -25,14 +26,14 @@ def read_table(path, what: str = "table") -> tuple[list[str], list[list[str]]]:
     return [h.strip() for h in rows[0]], rows[1:]
 
 
-def column_index(path, header: list[str], column: str, what: str = "table") -> int:
+def column_index(path: StrPath, header: list[str], column: str, what: str = "table") -> int:
     """Index of ``column`` in ``header``; the error lists the columns there are."""
     if column not in header:
         raise DataError(f"{path}: {what} has no column '{column}'; columns: {', '.join(header)}")
     return header.index(column)
 
 
-def number(path, row: list[str], k: int, column: str, index: int) -> float:
+def number(path: StrPath, row: list[str], k: int, column: str, index: int) -> float:
     """The finite number in ``row[index]`` (data row ``k``, counted from 0)."""
     try:
         v = float(row[index])
@@ -43,7 +44,8 @@ def number(path, row: list[str], k: int, column: str, index: int) -> float:
     return v
 
 
-def numeric_column(path, header: list[str], rows: list[list[str]], column: str, what: str = "table") -> np.ndarray:
+def numeric_column(path: StrPath, header: list[str], rows: list[list[str]], column: str, what: str = "table") -> FloatArray:
     """A whole column as finite floats (n,)."""
     j = column_index(path, header, column, what)
-    return np.array([number(path, r, k, column, j) for k, r in enumerate(rows)])
+    values: FloatArray = np.array([number(path, r, k, column, j) for k, r in enumerate(rows)])
+    return values

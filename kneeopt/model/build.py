@@ -14,9 +14,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..geometry import matrix_from_rpy
+from ..geometry.rotations import FloatArray
 from .mechanism import Joint, Mechanism
 
-_AXES = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
+_AXES: dict[tuple[float, ...], str] = {(1.0, 0.0, 0.0): "X", (0.0, 1.0, 0.0): "Y", (0.0, 0.0, 1.0): "Z"}
 
 
 @dataclass(frozen=True)
@@ -50,14 +51,15 @@ class PinocchioModel:
     """
 
     model: pin.Model
-    frame_ids: dict
-    link_joint: dict
-    link_offset: dict
-    joints: dict
+    frame_ids: dict[str, int]
+    link_joint: dict[str, int]
+    link_offset: dict[str, pin.SE3]
+    joints: dict[str, JointSlice]
 
-    def neutral(self) -> np.ndarray:
+    def neutral(self) -> FloatArray:
         """Reference configuration: zero coordinates, identity rotations."""
-        return pin.neutral(self.model)
+        q: FloatArray = pin.neutral(self.model)
+        return q
 
     def frame_id(self, name: str) -> int:
         from ..errors import UnknownNameError
@@ -68,7 +70,7 @@ class PinocchioModel:
             raise UnknownNameError("frame", name, list(self.frame_ids)) from None
 
 
-def _joint_model(j: Joint):
+def _joint_model(j: Joint) -> pin.JointModel:
     axis = tuple(float(a) for a in j.axis)
     if j.type in ("revolute", "continuous"):
         key = _AXES.get(axis)
@@ -121,7 +123,7 @@ def build_model(mech: Mechanism) -> PinocchioModel:
         place[j.child] = (jid, child_offset)
         jmod = model.joints[jid]
         joints[j.name] = JointSlice(j.name, j.type, jid, jmod.idx_q, nq, jmod.idx_v, nv)
-    frame_ids = {}
+    frame_ids: dict[str, int] = {}
     for link in mech.links:
         jid, off = place[link.name]
         frame_ids[link.name] = model.addFrame(pin.Frame(link.name, jid, off, pin.FrameType.BODY))

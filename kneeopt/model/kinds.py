@@ -25,9 +25,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar, overload
 
 import numpy as np
+
+from ..geometry.rotations import FloatArray
+
+if TYPE_CHECKING:
+    from .mechanism import Joint, Mechanism
 
 # --------------------------------------------------------------------------- the data of one closure
 
@@ -48,7 +53,7 @@ class Closure:
     kind: str
     attrs: tuple[tuple[str, Any], ...] = ()
 
-    def __getattr__(self, key: str):
+    def __getattr__(self, key: str) -> Any:
         if key.startswith("__"):
             raise AttributeError(key)
         for k, v in self.__dict__.get("attrs", ()):
@@ -57,7 +62,7 @@ class Closure:
         raise AttributeError(f"closure '{self.__dict__.get('name')}' of kind '{self.__dict__.get('kind')}' "
                              f"has no attribute '{key}'")
 
-    def get(self, key: str, default=None):
+    def get(self, key: str, default: object = None) -> Any:
         """The value under ``key``, or ``default``."""
         return dict(self.attrs).get(key, default)
 
@@ -110,25 +115,35 @@ class Contact:
 # --------------------------------------------------------------------------- the loader's side
 
 
+class Element(Protocol):
+    """An XML element of the file (``lxml`` or ``xml.etree``): its attributes."""
+
+    @overload
+    def get(self, key: str) -> str | None: ...
+
+    @overload
+    def get(self, key: str, default: str) -> str: ...
+
+
 class ParseContext(Protocol):
     """What the loader gives a spec (:mod:`kneeopt.model.urdf`)."""
 
-    def fail(self, message: str, el) -> None:
+    def fail(self, message: str, el: Element) -> None:
         """Raise a ModelError naming the file, the line and the element."""
 
-    def floats(self, el, attr: str, n: int | None) -> tuple[float, ...]:
+    def floats(self, el: Element, attr: str, n: int | None) -> tuple[float, ...]:
         """``n`` finite numbers (any positive count with ``n=None``)."""
 
-    def attr(self, el, name: str) -> str:
+    def attr(self, el: Element, name: str) -> str:
         """A required, non-empty attribute."""
 
-    def point(self, el, attr: str) -> str:
+    def point(self, el: Element, attr: str) -> str:
         """The name of an existing point in attribute ``attr``."""
 
-    def joint(self, el, attr: str) -> Any:
+    def joint(self, el: Element, attr: str) -> Joint:
         """The :class:`~kneeopt.model.mechanism.Joint` named in attribute ``attr``."""
 
-    def parameter(self, el, name: str, value: float, unit: str, description: str) -> str:
+    def parameter(self, el: Element, name: str, value: float, unit: str, description: str) -> str:
         """Add a new parameter; its name."""
 
 
@@ -140,17 +155,17 @@ class ClosureSpec(ABC):
     parameter_keys: tuple[str, ...] = ()
 
     @abstractmethod
-    def parse(self, el, cx: ParseContext, name: str) -> Closure:
+    def parse(self, el: Element, cx: ParseContext, name: str) -> Closure:
         """The closure of one ``<closure>`` element (validated; errors through ``cx.fail``)."""
 
     @abstractmethod
-    def attributes(self, c: Closure, mech) -> list[tuple[str, Any]]:
+    def attributes(self, c: Closure, mech: Mechanism) -> list[tuple[str, Any]]:
         """The element's attributes after name and type, in order: (key, str | float | tuple of floats)."""
 
     def size(self, c: Closure) -> int:
         return 1
 
-    def drawings(self, c: Closure, mech) -> list:
+    def drawings(self, c: Closure, mech: Mechanism) -> list[Segment | Contact]:
         """What a view draws for the closure (:class:`Segment`, :class:`Contact`); nothing by default."""
         return []
 
@@ -159,7 +174,11 @@ CLOSURE_SPECS: dict[str, ClosureSpec] = {}
 DRIVER_SPECS: dict[str, DriverSpec] = {}
 
 
-def register_closure_spec(cls):
+_ClosureSpecT = TypeVar("_ClosureSpecT", bound=ClosureSpec)
+_DriverSpecT = TypeVar("_DriverSpecT", bound="DriverSpec")
+
+
+def register_closure_spec(cls: type[_ClosureSpecT]) -> type[_ClosureSpecT]:
     """Class decorator: register a :class:`ClosureSpec` under its ``kind``."""
     if cls.kind in CLOSURE_SPECS:
         raise ValueError(f"closure kind '{cls.kind}' is registered twice")
@@ -173,7 +192,7 @@ def _exact(v: float) -> str:
     return t if float(t) == float(v) else repr(float(v))
 
 
-def _positive(cx, el, attr):
+def _positive(cx: ParseContext, el: Element, attr: str) -> float:
     v = cx.floats(el, attr, 1)[0]
     if v <= 0:
         cx.fail(f"{attr}={v} must be positive", el)
@@ -186,13 +205,13 @@ class CoincidentSpec(ClosureSpec):
 
     kind = "coincident"
 
-    def parse(self, el, cx, name):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> Closure:
         return Closure(name, self.kind, (("point1", cx.point(el, "point1")), ("point2", cx.point(el, "point2"))))
 
-    def attributes(self, c, mech):
+    def attributes(self, c: Closure, mech: Mechanism) -> list[tuple[str, Any]]:
         return [("point1", c.point1), ("point2", c.point2)]
 
-    def size(self, c):
+    def size(self, c: Closure) -> int:
         return 3
 
 
@@ -204,16 +223,16 @@ class DistanceSpec(ClosureSpec):
     kind = "distance"
     parameter_keys = ("length",)
 
-    def parse(self, el, cx, name):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> Closure:
         p1, p2 = cx.point(el, "point1"), cx.point(el, "point2")
         length = _positive(cx, el, "length")
         lp = cx.parameter(el, el.get("param", name), length, "m", f"length of {name}")
         return Closure(name, self.kind, (("point1", p1), ("point2", p2), ("length", lp)))
 
-    def attributes(self, c, mech):
+    def attributes(self, c: Closure, mech: Mechanism) -> list[tuple[str, Any]]:
         return [("point1", c.point1), ("point2", c.point2), ("length", mech.value(c.length)), ("param", c.length)]
 
-    def drawings(self, c, mech):
+    def drawings(self, c: Closure, mech: Mechanism) -> list[Segment | Contact]:
         return [Segment(c.name, c.point1, c.point2, mech.value(c.length))]
 
 
@@ -227,24 +246,24 @@ class SpherePlaneSpec(ClosureSpec):
     kind = "sphere_plane"
     parameter_keys = ("radius",)
 
-    def parse(self, el, cx, name):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> Closure:
         c, pp = cx.point(el, "sphere"), cx.point(el, "plane_point")
         radius = _positive(cx, el, "radius")
-        normal = np.array(cx.floats(el, "normal", 3))
+        normal: FloatArray = np.array(cx.floats(el, "normal", 3))
         nrm = float(np.linalg.norm(normal))
         if nrm < 1e-12:
             cx.fail("normal must not be zero", el)
         if abs(nrm - 1.0) > 1e-15:  # a unit normal written back (17 digits) reads as itself
             normal = normal / nrm
-        normal = tuple(float(v) for v in normal)
+        unit_normal = tuple(float(v) for v in normal)
         rp = cx.parameter(el, el.get("radius_param", f"{name}_radius"), radius, "m", f"sphere radius of {name}")
-        return Closure(name, self.kind, (("point1", c), ("point2", pp), ("radius", rp), ("normal", normal)))
+        return Closure(name, self.kind, (("point1", c), ("point2", pp), ("radius", rp), ("normal", unit_normal)))
 
-    def attributes(self, c, mech):
+    def attributes(self, c: Closure, mech: Mechanism) -> list[tuple[str, Any]]:
         return [("sphere", c.point1), ("plane_point", c.point2), ("radius", mech.value(c.radius)),
                 ("radius_param", c.radius), ("normal", " ".join(_exact(v) for v in c.normal))]
 
-    def drawings(self, c, mech):
+    def drawings(self, c: Closure, mech: Mechanism) -> list[Segment | Contact]:
         return [Contact(c.name, c.point1, mech.value(c.radius), c.point2, tuple(c.normal))]
 
 
@@ -272,7 +291,7 @@ class CouplingSpec(ClosureSpec):
 
     kind = "coupling"
 
-    def parse(self, el, cx, name):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> Closure:
         joint, driver = cx.joint(el, "joint"), cx.joint(el, "driver")
         for attr, j in (("joint", joint), ("driver", driver)):
             if j.type not in ONE_DOF_JOINTS:
@@ -302,7 +321,7 @@ class CouplingSpec(ClosureSpec):
         return Closure(name, self.kind, (("joint", joint.name), ("driver", driver.name), ("function", fn),
                                          ("values", tuple(float(v) for v in values))))
 
-    def attributes(self, c, mech):
+    def attributes(self, c: Closure, mech: Mechanism) -> list[tuple[str, Any]]:
         out = [("joint", c.joint), ("driver", c.driver), ("function", c.function)]
         v = [_exact(x) for x in c.values]  # data, written so that it reads back exactly
         if c.function == "constant":
@@ -324,15 +343,15 @@ class DriverSpec(ABC):
     kind: str = ""
 
     @abstractmethod
-    def parse(self, el, cx: ParseContext, name: str):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> AngleDriver:
         """The driver of one ``<driver>`` element (validated; errors through ``cx.fail``)."""
 
     @abstractmethod
-    def attributes(self, d, mech) -> list[tuple[str, Any]]:
+    def attributes(self, d: AngleDriver, mech: Mechanism) -> list[tuple[str, Any]]:
         """The element's attributes after name and type, in order."""
 
 
-def register_driver_spec(cls):
+def register_driver_spec(cls: type[_DriverSpecT]) -> type[_DriverSpecT]:
     """Class decorator: register a :class:`DriverSpec` under its ``kind``."""
     if cls.kind in DRIVER_SPECS:
         raise ValueError(f"driver kind '{cls.kind}' is registered twice")
@@ -346,10 +365,10 @@ class AngleDriverSpec(DriverSpec):
 
     kind = "angle"
 
-    def parse(self, el, cx, name):
+    def parse(self, el: Element, cx: ParseContext, name: str) -> AngleDriver:
         return AngleDriver(name, cx.point(el, "vertex"), cx.point(el, "point1"), cx.point(el, "point2"))
 
-    def attributes(self, d, mech):
+    def attributes(self, d: AngleDriver, mech: Mechanism) -> list[tuple[str, Any]]:
         return [("vertex", d.vertex), ("point1", d.point1), ("point2", d.point2)]
 
 

@@ -12,15 +12,26 @@ Units are SI: metres and radians.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ModelError, UnknownNameError
 from ..geometry import Anatomy, assumed_anatomy
+from ..geometry.rotations import FloatArray
 from ..units import display_unit, from_display, to_display
-from .kinds import CLOSURE_KINDS, AngleDriver, Closure  # noqa: F401  (the kinds' data, re-exported)
+from .kinds import CLOSURE_KINDS as CLOSURE_KINDS  # the kinds' data, re-exported
+from .kinds import AngleDriver as AngleDriver
+from .kinds import Closure as Closure
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+
+    from .build import PinocchioModel
 
 JOINT_TYPES = ("fixed", "revolute", "continuous", "prismatic", "spherical", "floating")
 
@@ -56,7 +67,7 @@ class Parameter:
 @dataclass(frozen=True)
 class Link:
     name: str
-    visuals: tuple = ()  # yourdfpy Visual objects, kept for the views
+    visuals: tuple[object, ...] = ()  # yourdfpy Visual objects, kept for the views
 
 
 @dataclass(frozen=True)
@@ -133,14 +144,16 @@ class Mechanism:
     fixed_link: str
     moving_link: str
     source: str | None = None
-    meta: dict = field(default_factory=dict, compare=False)
+    meta: dict[str, object] = field(default_factory=dict, compare=False)
     anatomy: Anatomy | None = None
 
-    def __post_init__(self):
-        if self.anatomy is None:
-            object.__setattr__(self, "anatomy", assumed_anatomy(self.fixed_link, self.moving_link))
-        if {self.anatomy.femur, self.anatomy.tibia} != {self.fixed_link, self.moving_link}:
-            raise ModelError(f"the femur '{self.anatomy.femur}' and the tibia '{self.anatomy.tibia}' must be the fixed "
+    def __post_init__(self) -> None:
+        anatomy = self.anatomy
+        if anatomy is None:
+            anatomy = assumed_anatomy(self.fixed_link, self.moving_link)
+            object.__setattr__(self, "anatomy", anatomy)
+        if {anatomy.femur, anatomy.tibia} != {self.fixed_link, self.moving_link}:
+            raise ModelError(f"the femur '{anatomy.femur}' and the tibia '{anatomy.tibia}' must be the fixed "
                              f"and the moving link ('{self.fixed_link}', '{self.moving_link}')", source=self.source)
 
     # ------------------------------------------------------------------ lookup
@@ -183,14 +196,17 @@ class Mechanism:
         """SI value of a parameter."""
         return self.parameter(name).value
 
-    def point_xyz(self, name: str) -> np.ndarray:
+    def point_xyz(self, name: str) -> FloatArray:
         """Coordinates (3,) [m] of a named point in its body's frame."""
-        return np.array([self.value(n) for n in self.point(name).params])
+        xyz: FloatArray = np.array([self.value(n) for n in self.point(name).params])
+        return xyz
 
-    def joint_origin(self, joint: Joint) -> tuple[np.ndarray, np.ndarray]:
+    def joint_origin(self, joint: Joint) -> tuple[FloatArray, FloatArray]:
         """(xyz [m], rpy [rad]) of a joint's origin."""
         v = [0.0 if n is None else self.value(n) for n in joint.origin]
-        return np.array(v[:3]), np.array(v[3:])
+        xyz: FloatArray = np.array(v[:3])
+        rpy: FloatArray = np.array(v[3:])
+        return xyz, rpy
 
     def points_on(self, link: str) -> list[Point]:
         return [p for p in self.points if p.link == link]
@@ -199,17 +215,19 @@ class Mechanism:
     def parameter_names(self) -> list[str]:
         return list(self.parameters)
 
-    def parameter_vector(self, names=None) -> np.ndarray:
+    def parameter_vector(self, names: Iterable[str] | None = None) -> FloatArray:
         names = self.parameter_names if names is None else names
-        return np.array([self.value(n) for n in names])
+        vector: FloatArray = np.array([self.value(n) for n in names])
+        return vector
 
-    def display_parameters(self, names=None) -> dict[str, float]:
+    def display_parameters(self, names: Iterable[str] | None = None) -> dict[str, float]:
         """Parameter values in mm / deg, as people read them."""
         names = self.parameter_names if names is None else names
         return {n: self.parameter(n).display_value for n in names}
 
     # ------------------------------------------------------------------ change
-    def with_parameters(self, values: dict[str, float] | None = None, *, display: bool = False, **kw) -> Mechanism:
+    def with_parameters(self, values: dict[str, float] | None = None, *, display: bool = False,
+                        **kw: float) -> Mechanism:
         """A copy with some parameters changed (SI, or mm/deg with ``display=True``)."""
         values = dict(values or {}, **kw)
         params = dict(self.parameters)
@@ -221,26 +239,26 @@ class Mechanism:
             params[name] = replace(p, value=from_display(v, p.unit) if display else v)
         return replace(self, parameters=params)
 
-    def with_parameter_vector(self, names, vector) -> Mechanism:
+    def with_parameter_vector(self, names: Iterable[str], vector: npt.ArrayLike) -> Mechanism:
         return self.with_parameters(dict(zip(names, np.asarray(vector, dtype=float))))
 
     # ------------------------------------------------------------------ Pinocchio
     @cached_property
-    def pinocchio(self):
+    def pinocchio(self) -> PinocchioModel:
         """The :class:`~kneeopt.model.build.PinocchioModel` built from the current parameter values."""
         from .build import build_model
 
         return build_model(self)
 
     @property
-    def model(self):
+    def model(self) -> pin.Model:
         """The ``pinocchio.Model``."""
         return self.pinocchio.model
 
-    def __hash__(self):  # frozen dataclass with a dict field
+    def __hash__(self) -> int:  # frozen dataclass with a dict field
         return id(self)
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         return self is other
 
     def same_as(self, other: Mechanism, tol: float = 1e-12) -> list[str]:
