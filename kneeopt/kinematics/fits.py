@@ -7,18 +7,21 @@ flags an ill-conditioned problem instead of returning a silently wrong answer.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Iterable
+from typing import NamedTuple, TypeVar, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
+from ..geometry.rotations import FloatArray
 
 #: a fit whose condition number exceeds this is flagged ``ill_conditioned``
 ILL_CONDITIONED = 1e8
 
 
-def _points(points, dim: int, least: int, what: str) -> np.ndarray:
-    p = np.asarray(points, dtype=float)
+def _points(points: npt.ArrayLike, dim: int, least: int, what: str) -> FloatArray:
+    p: FloatArray = np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != dim:
         raise DataError(f"{what} needs an (n, {dim}) array of points, got shape {p.shape}")
     if p.shape[0] < least:
@@ -45,17 +48,17 @@ class PlaneFit(NamedTuple):
         (no dominant plane: the normal is not determined)
     """
 
-    normal: np.ndarray
-    point: np.ndarray
+    normal: FloatArray
+    point: FloatArray
     d: float
-    residuals: np.ndarray
+    residuals: FloatArray
     rms: float
-    singular_values: np.ndarray
+    singular_values: FloatArray
     condition: float
     ill_conditioned: bool
 
 
-def fit_plane(points) -> PlaneFit:
+def fit_plane(points: npt.ArrayLike) -> PlaneFit:
     """Fit a plane to (n, 3) points, n >= 3, minimising orthogonal distances."""
     p = _points(points, 3, 3, "plane fit")
     c = p.mean(axis=0)
@@ -77,14 +80,15 @@ class PlaneProjection(NamedTuple):
     origin : (3,) origin of the plane frame (the plane's point)
     """
 
-    projected: np.ndarray
-    planar: np.ndarray
-    distances: np.ndarray
-    R: np.ndarray
-    origin: np.ndarray
+    projected: FloatArray
+    planar: FloatArray
+    distances: FloatArray
+    R: FloatArray
+    origin: FloatArray
 
 
-def plane_frame(normal, origin, x_hint=None) -> tuple[np.ndarray, np.ndarray]:
+def plane_frame(normal: npt.ArrayLike, origin: npt.ArrayLike,
+                x_hint: npt.ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
     """Right-handed frame (R, origin) with z along ``normal`` and x along ``x_hint`` projected on the plane
     (Eq. 3.22; default x hint: the coordinate axis least aligned with the normal)."""
     k = np.asarray(normal, float)
@@ -99,7 +103,7 @@ def plane_frame(normal, origin, x_hint=None) -> tuple[np.ndarray, np.ndarray]:
     return np.column_stack([i, j, k]), np.asarray(origin, float)
 
 
-def project_onto_plane(points, plane: PlaneFit, x_hint=None) -> PlaneProjection:
+def project_onto_plane(points: npt.ArrayLike, plane: PlaneFit, x_hint: npt.ArrayLike | None = None) -> PlaneProjection:
     """Project (n, 3) points onto a plane along its normal and express them in the plane frame.
 
     ``x_hint`` orients the plane's x axis (the seed uses the direction from the centroid to one
@@ -126,9 +130,9 @@ class CircleFit(NamedTuple):
     condition : condition number of the final Jacobian; ill_conditioned : bool
     """
 
-    center: np.ndarray
+    center: FloatArray
     radius: float
-    residuals: np.ndarray
+    residuals: FloatArray
     rms: float
     iterations: int
     converged: bool
@@ -139,9 +143,9 @@ class CircleFit(NamedTuple):
 class SphereFit(NamedTuple):
     """Geometric least-squares sphere (seed Eq. 3.27-3.29); fields as :class:`CircleFit` with a (3,) centre."""
 
-    center: np.ndarray
+    center: FloatArray
     radius: float
-    residuals: np.ndarray
+    residuals: FloatArray
     rms: float
     iterations: int
     converged: bool
@@ -149,13 +153,13 @@ class SphereFit(NamedTuple):
     ill_conditioned: bool
 
 
-def algebraic_ball(points) -> tuple[np.ndarray, float, float]:
+def algebraic_ball(points: npt.ArrayLike) -> tuple[FloatArray, float, float]:
     """Linear (Kasa) circle/sphere fit: solve ``2 c . x + k = |x|^2`` in least squares.
 
     Returns centre (d,), radius and the condition number of the linear system; the start of
     the Gauss-Newton fits.
     """
-    p = np.asarray(points, float)
+    p: FloatArray = np.asarray(points, float)
     scale = max(float(np.abs(p - p.mean(0)).max()), 1e-300)
     m = p.mean(axis=0)
     q = (p - m) / scale
@@ -166,10 +170,16 @@ def algebraic_ball(points) -> tuple[np.ndarray, float, float]:
     cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
     c = sol[:-1]
     r2 = sol[-1] + c @ c
-    return c * scale + m, float(np.sqrt(max(r2, 0.0)) * scale), cond
+    centre: FloatArray = c * scale + m
+    return centre, float(np.sqrt(max(r2, 0.0)) * scale), cond
 
 
-def _gauss_newton_ball(p: np.ndarray, radius: float | None, start, max_iter: int, tol: float):
+#: a start guess ``(centre(s), radius)`` for the Gauss-Newton fits
+BallStart = tuple[npt.ArrayLike, float]
+
+
+def _gauss_newton_ball(p: FloatArray, radius: float | None, start: BallStart | None, max_iter: int,
+                       tol: float) -> tuple[FloatArray, float, FloatArray, int, bool, float] | None:
     dim = p.shape[1]
     m = p.mean(axis=0)
     scale = max(float(np.abs(p - m).max()), 1e-300)
@@ -181,14 +191,14 @@ def _gauss_newton_ball(p: np.ndarray, radius: float | None, start, max_iter: int
         r0 = float(start[1]) / scale
         cond_lin = 1.0
     fixed = radius is not None
-    if fixed:
+    if radius is not None:  # i.e. fixed
         r0 = float(radius) / scale
     if not np.isfinite(c0).all() or cond_lin > 1e12:
         return None
     u = np.append(c0, r0)
     converged = False
     it = 0
-    J = None
+    J: FloatArray | None = None
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned)
         diff = q - u[:dim]
         ri = np.linalg.norm(diff, axis=1)
@@ -209,13 +219,17 @@ def _gauss_newton_ball(p: np.ndarray, radius: float | None, start, max_iter: int
     J = np.column_stack([-diff / np.maximum(ri, 1e-300)[:, None], -np.ones(len(q))])
     s = np.linalg.svd(J[:, :dim] if fixed else J, compute_uv=False)
     cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
-    center = u[:dim] * scale + m
+    center: FloatArray = u[:dim] * scale + m
     r = float(u[dim] * scale)
-    res = np.linalg.norm(p - center, axis=1) - r
-    return center, r, res, it, converged, cond
+    res_out: FloatArray = np.linalg.norm(p - center, axis=1) - r
+    return center, r, res_out, it, converged, cond
 
 
-def _fit_ball(points, dim, radius, start, max_iter, tol, cls, what):
+_Ball = TypeVar("_Ball", CircleFit, SphereFit)
+
+
+def _fit_ball(points: npt.ArrayLike, dim: int, radius: float | None, start: BallStart | None, max_iter: int,
+              tol: float, cls: type[_Ball], what: str) -> _Ball:
     p = _points(points, dim, dim + (0 if radius is not None else 1), what)
     out = _gauss_newton_ball(p, radius, start, max_iter, tol)
     if out is None:
@@ -225,7 +239,7 @@ def _fit_ball(points, dim, radius, start, max_iter, tol, cls, what):
     return cls(center, r, res, float(np.sqrt(np.mean(res**2))), it, conv, cond, bool(cond > ILL_CONDITIONED or not conv))
 
 
-def fit_circle(points, radius: float | None = None, start=None, max_iter: int = 100, tol: float = 1e-14) -> CircleFit:
+def fit_circle(points: npt.ArrayLike, radius: float | None = None, start: BallStart | None = None, max_iter: int = 100, tol: float = 1e-14) -> CircleFit:
     """Fit a circle to (n, 2) points by Gauss-Newton from the algebraic fit.
 
     Parameters
@@ -242,7 +256,7 @@ def fit_circle(points, radius: float | None = None, start=None, max_iter: int = 
     return _fit_ball(points, 2, radius, start, max_iter, tol, CircleFit, "circle fit")
 
 
-def fit_sphere(points, radius: float | None = None, start=None, max_iter: int = 100, tol: float = 1e-14) -> SphereFit:
+def fit_sphere(points: npt.ArrayLike, radius: float | None = None, start: BallStart | None = None, max_iter: int = 100, tol: float = 1e-14) -> SphereFit:
     """Fit a sphere to (n, 3) points by Gauss-Newton from the algebraic fit (see :func:`fit_circle`).
 
     Coplanar points do not determine a sphere: ``ill_conditioned`` is then True.
@@ -257,9 +271,9 @@ class CommonRadiusFit(NamedTuple):
     iterations : int; converged : bool; condition : float; ill_conditioned : bool
     """
 
-    centers: np.ndarray
+    centers: FloatArray
     radius: float
-    residuals: list
+    residuals: list[FloatArray]
     rms: float
     iterations: int
     converged: bool
@@ -267,7 +281,7 @@ class CommonRadiusFit(NamedTuple):
     ill_conditioned: bool
 
 
-def fit_common_radius(groups, start=None, max_iter: int = 100, tol: float = 1e-14) -> CommonRadiusFit:
+def fit_common_radius(groups: Iterable[npt.ArrayLike], start: BallStart | None = None, max_iter: int = 100, tol: float = 1e-14) -> CommonRadiusFit:
     """Gauss-Newton fit of k circles/spheres sharing one radius to k groups of (n_i, d) points.
 
     Unknowns are the k centres and the radius; the start is, unless given as
@@ -289,9 +303,10 @@ def fit_common_radius(groups, start=None, max_iter: int = 100, tol: float = 1e-1
         start = (np.array(cs), r0)
     u = np.append(np.asarray(start[0], float).reshape(-1), float(start[1]))
     it, conv = 0, False
-    J = None
+    J: FloatArray | None = None
     for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned)
-        res, rows = [], []
+        res: list[FloatArray] = []
+        rows: list[FloatArray] = []
         for j, g in enumerate(gs):
             diff = g - u[j * dim : (j + 1) * dim]
             ri = np.maximum(np.linalg.norm(diff, axis=1), 1e-300)
@@ -308,7 +323,8 @@ def fit_common_radius(groups, start=None, max_iter: int = 100, tol: float = 1e-1
             break
     centers = u[:-1].reshape(k, dim)
     residuals = [np.linalg.norm(g - c, axis=1) - u[-1] for g, c in zip(gs, centers)]
-    s = np.linalg.svd(J, compute_uv=False)
+    # J is None only when max_iter < 1 (then svd raises, as it always did)
+    s = np.linalg.svd(cast(FloatArray, J), compute_uv=False)
     cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
     allr = np.concatenate(residuals)
     return CommonRadiusFit(centers, float(u[-1]), residuals, float(np.sqrt(np.mean(allr**2))), it, conv, cond,

@@ -9,9 +9,15 @@ point's linear velocity.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import cast
+
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
+from ..geometry.rotations import FloatArray
+from ..model.build import PinocchioModel
 from ..model.mechanism import Mechanism
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -28,17 +34,18 @@ class Kinematics:
 
     def __init__(self, mech: Mechanism):
         self.mech = mech
-        self.pm = mech.pinocchio
+        self.pm: PinocchioModel = mech.pinocchio
         self.model = self.pm.model
         self.data = self.model.createData()
-        self.nq, self.nv = self.model.nq, self.model.nv
-        self.q = self.pm.neutral()
+        self.nq: int = self.model.nq
+        self.nv: int = self.model.nv
+        self.q: FloatArray = self.pm.neutral()
         self._have_jac = False
 
     def frame_id(self, name: str) -> int:
         return self.pm.frame_id(name)
 
-    def update(self, q: np.ndarray, jacobians: bool = True) -> Kinematics:
+    def update(self, q: FloatArray, jacobians: bool = True) -> Kinematics:
         """Run forward kinematics (and the joint Jacobians when asked) at ``q`` (nq,)."""
         self.q = q
         if jacobians:
@@ -50,32 +57,36 @@ class Kinematics:
         return self
 
     # ------------------------------------------------------------------ frames
-    def position(self, name: str) -> np.ndarray:
+    def position(self, name: str) -> FloatArray:
         """World position (3,) [m] of a point or link frame."""
-        return self.data.oMf[self.frame_id(name)].translation.copy()
+        x: FloatArray = self.data.oMf[self.frame_id(name)].translation.copy()
+        return x
 
-    def placement(self, name: str) -> np.ndarray:
+    def placement(self, name: str) -> FloatArray:
         """World pose (4, 4) of a point or link frame."""
-        return self.data.oMf[self.frame_id(name)].homogeneous
+        T: FloatArray = self.data.oMf[self.frame_id(name)].homogeneous
+        return T
 
-    def frame_jacobian(self, name: str) -> np.ndarray:
+    def frame_jacobian(self, name: str) -> FloatArray:
         """(6, nv) world-aligned Jacobian (linear; angular) of a frame."""
         if not self._have_jac:
             raise RuntimeError("Kinematics.update(q, jacobians=True) must run before asking for Jacobians")
-        return pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
+        J: FloatArray = pin.getFrameJacobian(self.model, self.data, self.frame_id(name), _LWA)
+        return J
 
-    def point_jacobian(self, name: str) -> np.ndarray:
+    def point_jacobian(self, name: str) -> FloatArray:
         """(3, nv) linear velocity Jacobian of a frame's origin, world-aligned."""
         return self.frame_jacobian(name)[:3]
 
     # ------------------------------------------------------------------ the knee
-    def relative_pose(self, fixed: str | None = None, moving: str | None = None) -> np.ndarray:
+    def relative_pose(self, fixed: str | None = None, moving: str | None = None) -> FloatArray:
         """``T_fixed_moving`` (4, 4): the moving link's pose in the fixed link's frame."""
         f = self.data.oMf[self.frame_id(fixed or self.mech.fixed_link)]
         m = self.data.oMf[self.frame_id(moving or self.mech.moving_link)]
-        return (f.actInv(m)).homogeneous
+        T: FloatArray = (f.actInv(m)).homogeneous
+        return T
 
-    def points_in(self, link: str, names) -> np.ndarray:
+    def points_in(self, link: str, names: Iterable[str]) -> FloatArray:
         """(k, 3) positions of named frames expressed in ``link``'s frame [m]."""
         M = self.data.oMf[self.frame_id(link)]
         R, p = M.rotation, M.translation
@@ -103,32 +114,36 @@ class BatchKinematics:
         Frames whose rotations (N, 3, 3) and angular Jacobians (N, 3, nv) are needed too.
     """
 
-    def __init__(self, mech: Mechanism, frames=(), oriented=()):
+    def __init__(self, mech: Mechanism, frames: Iterable[str] = (), oriented: Iterable[str] = ()):
         self.mech = mech
-        self.pm = mech.pinocchio
+        self.pm: PinocchioModel = mech.pinocchio
         self.model = self.pm.model
         self.data = self.model.createData()
-        self.nv = self.model.nv
+        self.nv: int = self.model.nv
         names = list(dict.fromkeys(list(frames) + list(oriented)))
         for n in names:
             self.pm.frame_id(n)  # raises UnknownNameError
         link_of = {p.name: p.link for p in mech.points}
-        self.index = {n: k for k, n in enumerate(names)}
-        self.fids = [self.pm.frame_ids[n] for n in names]
+        self.index: dict[str, int] = {n: k for k, n in enumerate(names)}
+        self.fids: list[int] = [self.pm.frame_ids[n] for n in names]
         self.static = np.array([self.pm.link_joint[link_of.get(n, n)] == 0 for n in names], dtype=bool)
         self.oriented = np.array([n in set(oriented) for n in names], dtype=bool)
         # frames on the root link do not move: evaluate them once
         pin.framesForwardKinematics(self.model, self.data, self.pm.neutral())
-        self._P0 = np.array([self.data.oMf[f].translation for f in self.fids]).reshape(len(names), 3)
-        self._R0 = np.array([self.data.oMf[f].rotation for f in self.fids]).reshape(len(names), 3, 3)
+        self._P0: FloatArray = np.array([self.data.oMf[f].translation for f in self.fids]).reshape(len(names), 3)
+        self._R0: FloatArray = np.array([self.data.oMf[f].rotation for f in self.fids]).reshape(len(names), 3, 3)
         self._moving = [(k, f, bool(self.oriented[k])) for k, f in enumerate(self.fids) if not self.static[k]]
         self.stamp = 0
-        self.Q = None
+        self.Q: FloatArray | None = None
+        # set by update(): positions (N, F, 3), rotations (N, F, 3, 3), Jacobians (N, F, 6, nv) or None
+        self.P: FloatArray
+        self.R: FloatArray
+        self.J: FloatArray | None
 
-    def update(self, Q: np.ndarray, jacobians: bool = True) -> BatchKinematics:
+    def update(self, Q: npt.ArrayLike, jacobians: bool = True) -> BatchKinematics:
         """Evaluate at configurations ``Q`` (N, nq)."""
-        Q = np.atleast_2d(Q)
-        N, F, nv = Q.shape[0], len(self.fids), self.nv
+        Q2: FloatArray = np.atleast_2d(Q)
+        N, F, nv = Q2.shape[0], len(self.fids), self.nv
         P = np.empty((N, F, 3))
         P[:] = self._P0
         R = np.empty((N, F, 3, 3))
@@ -139,10 +154,12 @@ class BatchKinematics:
             # Pinocchio pose by pose (only the frames needed), collected in lists, stored at once
             upd, getJ = pin.updateFramePlacement, pin.getFrameJacobian
             kin = pin.computeJointJacobians if jacobians else pin.forwardKinematics
-            pos, rot, jac = [], [], []
+            pos: list[FloatArray] = []
+            rot: list[FloatArray] = []
+            jac: list[FloatArray] = []
             frames = [(f, r) for _, f, r in moving]
             for i in range(N):
-                kin(model, data, Q[i])
+                kin(model, data, Q2[i])
                 for f, r in frames:
                     M = upd(model, data, f)
                     pos.append(M.translation)
@@ -155,29 +172,30 @@ class BatchKinematics:
             kr = [k for k, _, r in moving if r]
             if kr:
                 R[:, kr] = np.array(rot).reshape(N, len(kr), 3, 3)
-            if jacobians:
+            if J is not None:  # i.e. jacobians
                 J[:, ks] = np.array(jac).reshape(N, len(ks), 6, nv)
-        self.Q, self.P, self.R, self.J = Q, P, R, J
+        self.Q, self.P, self.R, self.J = Q2, P, R, J
         self.stamp += 1
         return self
 
-    def position(self, name: str) -> np.ndarray:
+    def position(self, name: str) -> FloatArray:
         """(N, 3) world positions [m]."""
         return self.P[:, self.index[name]]
 
-    def rotation(self, name: str) -> np.ndarray:
+    def rotation(self, name: str) -> FloatArray:
         """(N, 3, 3) world rotations (frame must be 'oriented')."""
         return self.R[:, self.index[name]]
 
-    def linear_jacobian(self, name: str) -> np.ndarray:
+    def linear_jacobian(self, name: str) -> FloatArray:
         """(N, 3, nv) world-aligned linear Jacobian of the frame origin."""
-        return self.J[:, self.index[name], :3]
+        # self.J is None unless the last update() had jacobians=True (indexing None then raises TypeError, as before)
+        return cast(FloatArray, self.J)[:, self.index[name], :3]
 
-    def angular_jacobian(self, name: str) -> np.ndarray:
+    def angular_jacobian(self, name: str) -> FloatArray:
         """(N, 3, nv) world-aligned angular Jacobian of the frame."""
-        return self.J[:, self.index[name], 3:]
+        return cast(FloatArray, self.J)[:, self.index[name], 3:]
 
-    def material_point_jacobian(self, link: str, x_world: np.ndarray) -> np.ndarray:
+    def material_point_jacobian(self, link: str, x_world: FloatArray) -> FloatArray:
         """(N, 3, nv) velocity Jacobian of the points of ``link`` at world positions ``x_world`` (N, 3)."""
         r = x_world - self.position(link)
         Jw = self.angular_jacobian(link)
@@ -187,4 +205,5 @@ class BatchKinematics:
             r[:, 0, None] * Jw[:, 2] - r[:, 2, None] * Jw[:, 0],
             r[:, 1, None] * Jw[:, 0] - r[:, 0, None] * Jw[:, 1],
         ], axis=1)
-        return self.linear_jacobian(link) + cross
+        Jv: FloatArray = self.linear_jacobian(link) + cross
+        return Jv

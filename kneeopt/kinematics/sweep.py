@@ -9,14 +9,19 @@ feasible interval(s) of the driver.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import InfeasiblePoseError
+from ..geometry.rotations import FloatArray
 from ..model.mechanism import Mechanism
 from ..motion import Motion
 from ..units import display_unit, to_display
+from .drivers import Driver
 from .solver import ClosedLoopSolver, Fold, PathResult
 from .state import Kinematics
 
@@ -57,26 +62,26 @@ class SweepResult:
     mech: Mechanism
     driver: str
     driver_unit: str
-    requested: np.ndarray
-    feasible: np.ndarray
+    requested: FloatArray
+    feasible: npt.NDArray[np.bool_]
     motion: Motion
-    q: np.ndarray
-    residual: np.ndarray
-    iterations: np.ndarray
-    points: dict = field(default_factory=dict)
-    probes: dict = field(default_factory=dict)
-    intervals: list = field(default_factory=list)
+    q: FloatArray
+    residual: FloatArray
+    iterations: npt.NDArray[np.int_]
+    points: dict[str, FloatArray] = field(default_factory=dict)
+    probes: dict[str, FloatArray] = field(default_factory=dict)
+    intervals: list[list[float]] = field(default_factory=list)
     path: PathResult | None = None
     folds: list[Fold] = field(default_factory=list)
     start: str | None = None
 
     @property
-    def infeasible_values(self) -> np.ndarray:
+    def infeasible_values(self) -> FloatArray:
         """Every requested value without a row [SI], past a fold or not."""
         return self.requested[~self.feasible]
 
     @property
-    def past_fold(self) -> np.ndarray:
+    def past_fold(self) -> npt.NDArray[np.bool_]:
         """(n,) bool: the requested value lies past a fold of the followed branch."""
         out = np.zeros(len(self.requested), dtype=bool)
         for f in self.folds:
@@ -84,17 +89,20 @@ class SweepResult:
         return out
 
     @property
-    def unsolved_values(self) -> np.ndarray:
+    def unsolved_values(self) -> FloatArray:
         """Requested values without a row that are not past a fold [SI] (the solver found no pose)."""
         return self.requested[~self.feasible & ~self.past_fold]
 
-    def columns(self) -> dict[str, np.ndarray]:
+    def columns(self) -> dict[str, FloatArray]:
         """The ``sweep.csv`` columns in order, in mm and degrees: the anatomical Grood-Suntay angles and
         the femur origin in the tibia frame (``Motion.grood_suntay``, whichever bone is fixed), then the
         moving body's named points in the fixed body's frame and the probes."""
         gs = self.motion.grood_suntay()
         unit = display_unit(self.driver_unit)
-        cols = {f"driver_{unit}": np.array([to_display(v, self.driver_unit) for v in self.motion.driver])}
+        # a sweep's motion always carries its driver values
+        driver_values = cast(FloatArray, self.motion.driver)
+        cols: dict[str, FloatArray] = {
+            f"driver_{unit}": np.array([to_display(v, self.driver_unit) for v in driver_values])}
         for k, name in enumerate(("alpha_deg", "beta_deg", "gamma_deg")):
             cols[name] = np.degrees(gs[:, k])
         for k, name in enumerate(("px_mm", "py_mm", "pz_mm")):
@@ -108,8 +116,9 @@ class SweepResult:
         return cols
 
 
-def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_start=None,
-          find_intervals: bool = True, progress=None, solver: ClosedLoopSolver | None = None) -> SweepResult:
+def sweep(mech: Mechanism, driver: str, values: npt.ArrayLike, *, hold: dict[str, float] | None = None,
+          q_start: FloatArray | None = None, find_intervals: bool = True,
+          progress: Callable[[float], object] | None = None, solver: ClosedLoopSolver | None = None) -> SweepResult:
     """Solve the mechanism along ``values`` [SI] of ``driver``.
 
     Raises
@@ -123,14 +132,14 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
         message names the fold the values lie past, when they do).
     """
     solver = solver or ClosedLoopSolver(mech, driver, hold=hold)
-    values = np.asarray(values, dtype=float).reshape(-1)
-    path = solver.track(values, q_start, find_intervals=find_intervals, progress=progress)
+    values_: FloatArray = np.asarray(values, dtype=float).reshape(-1)
+    path = solver.track(values_, q_start, find_intervals=find_intervals, progress=progress)
     ok = path.feasible
     if not ok.any():
-        d = solver.driver
-        lo, hi = to_display(values.min(), d.unit), to_display(values.max(), d.unit)
+        d = cast(Driver, solver.driver)  # a solver along a named driver
+        lo, hi = to_display(values_.min(), d.unit), to_display(values_.max(), d.unit)
         why = "".join(f"; every value lies past the fold at {to_display(f.value, d.unit):.6g} {display_unit(d.unit)} "
-                      f"of the branch of the start pose" for f in path.folds if f.past.size == values.size)
+                      f"of the branch of the start pose" for f in path.folds if f.past.size == values_.size)
         raise InfeasiblePoseError(
             f"{mech.source or mech.name}: no real solution for driver '{driver}' anywhere in "
             f"[{lo:g}, {hi:g}] {display_unit(d.unit)}{why}",
@@ -152,8 +161,9 @@ def sweep(mech: Mechanism, driver: str, values, *, hold: dict | None = None, q_s
                 points[n][i] = P[k]
         for n in probes:
             probes[n][i] = kin.probe_length(n)
-    motion = Motion(poses, np.array([s.driver_value for s in sols]), driver, solver.driver.unit,
+    unit = cast(Driver, solver.driver).unit
+    motion = Motion(poses, np.array([s.driver_value for s in sols]), driver, unit,
                     mech.fixed_link, mech.moving_link, anatomy=mech.anatomy)
-    return SweepResult(mech, driver, solver.driver.unit, values, ok, motion, Q,
+    return SweepResult(mech, driver, unit, values_, ok, motion, Q,
                        np.array([s.residual for s in sols]), np.array([s.iterations for s in sols]),
                        points, probes, [list(iv) for iv in path.intervals], path, list(path.folds), path.start)

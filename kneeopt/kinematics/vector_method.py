@@ -7,10 +7,13 @@ Lengths in metres, angles in radians.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
+from ..geometry.rotations import FloatArray
 from ..model.mechanism import Mechanism
 
 
@@ -18,21 +21,23 @@ class SphericalKneeGeometry(NamedTuple):
     """The 20 parameters of seed 000 section 2.4 (SI): tibia points a1, a2, a3, femur points
     b1f, b2f, a3f (each (3,)), ligament lengths d11, d22."""
 
-    a1: np.ndarray
-    a2: np.ndarray
-    a3: np.ndarray
-    b1f: np.ndarray
-    b2f: np.ndarray
-    a3f: np.ndarray
+    a1: FloatArray
+    a2: FloatArray
+    a3: FloatArray
+    b1f: FloatArray
+    b2f: FloatArray
+    a3f: FloatArray
     d11: float
     d22: float
 
     @classmethod
-    def from_mechanism(cls, mech: Mechanism, points=("A1", "A2", "A3", "B1", "B2", "A3f"),
-                       links=("d11", "d22")) -> SphericalKneeGeometry:
+    def from_mechanism(cls, mech: Mechanism, points: Sequence[str] = ("A1", "A2", "A3", "B1", "B2", "A3f"),
+                       links: Sequence[str] = ("d11", "d22")) -> SphericalKneeGeometry:
         p = [mech.point_xyz(n) for n in points]
         d = [mech.value(mech.closure(n).length) for n in links]
-        return cls(*p, *d)
+        # six points then two lengths, unpacked into the fields in order (a list of mixed types)
+        fields: list[Any] = [*p, *d]
+        return cls(*fields)
 
 
 class VectorMethodResult(NamedTuple):
@@ -40,36 +45,39 @@ class VectorMethodResult(NamedTuple):
     ``p`` (n, 3) [m] (the femur pose in the tibia frame by Horn, Eq. 2.10-2.15), and ``valid`` (n,):
     False where a discriminant D_k is negative (no real solution)."""
 
-    b1: np.ndarray
-    b2: np.ndarray
-    R: np.ndarray
-    p: np.ndarray
-    valid: np.ndarray
+    b1: FloatArray
+    b2: FloatArray
+    R: FloatArray
+    p: FloatArray
+    valid: npt.NDArray[np.bool_]
 
 
-def _unit(v):
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+def _unit(v: FloatArray) -> FloatArray:
+    u: FloatArray = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return u
 
 
-def _third_unit_vector(ei, ej, cik, cjk, sign):
+def _third_unit_vector(ei: FloatArray, ej: FloatArray, cik: FloatArray | np.floating[Any], cjk: FloatArray | np.floating[Any],
+                       sign: float) -> tuple[FloatArray, FloatArray]:
     """Eq. 2.1: the unit vector e_k with e_i.e_k = c_ik, e_j.e_k = c_jk (arrays (n, 3) and (n,))."""
     cij = np.sum(ei * ej, axis=-1)
     D = 1.0 - cij**2 - cik**2 - cjk**2 + 2.0 * cij * cik * cjk
     root = np.sqrt(np.where(D >= 0, D, np.nan))
-    ek = ((cik - cij * cjk)[:, None] * ei + (cjk - cij * cik)[:, None] * ej
+    ek: FloatArray = ((cik - cij * cjk)[:, None] * ei + (cjk - cij * cik)[:, None] * ej
           + sign * root[:, None] * np.cross(ei, ej)) / (1.0 - cij**2)[:, None]
     return ek, D
 
 
-def vector_method(geom: SphericalKneeGeometry, delta, signs=(1, 1)) -> VectorMethodResult:
+def vector_method(geom: SphericalKneeGeometry, delta: npt.ArrayLike,
+                  signs: tuple[float, float] = (1, 1)) -> VectorMethodResult:
     """Positions of B1 and B2 and the femur pose for input angles ``delta`` [rad] (n,).
 
     ``signs`` chooses the sign before the square root of Eq. 2.1 in the first tetrahedron
     (for d11, Eq. 2.2-2.5) and in the second (for b12, Eq. 2.6-2.9).
     """
     g = geom
-    delta = np.atleast_1d(np.asarray(delta, dtype=float))
-    n = delta.shape[0]
+    delta_: FloatArray = np.atleast_1d(np.asarray(delta, dtype=float))
+    n = delta_.shape[0]
     a12 = g.a2 - g.a1
     a13 = g.a3 - g.a1
     d13_len = np.linalg.norm(g.b1f - g.a3f)  # |B1 A3| is fixed on the femur
@@ -80,7 +88,7 @@ def vector_method(geom: SphericalKneeGeometry, delta, signs=(1, 1)) -> VectorMet
     ei = np.tile(_unit(a12), (n, 1))
     ej = np.tile(_unit(a13), (n, 1))
     c13 = (g.d11**2 + a13_len**2 - d13_len**2) / (2.0 * g.d11 * a13_len)
-    d11u, D1 = _third_unit_vector(ei, ej, np.cos(delta), np.full(n, c13), signs[0])
+    d11u, D1 = _third_unit_vector(ei, ej, np.cos(delta_), np.full(n, c13), signs[0])
     b1 = g.a1 + d11u * g.d11  # Eq. 2.5
     d12 = a12 - d11u * g.d11  # Eq. 2.4: from B1 to A2
     d13 = g.a3 - b1  # Eq. 2.7
@@ -95,7 +103,7 @@ def vector_method(geom: SphericalKneeGeometry, delta, signs=(1, 1)) -> VectorMet
     return VectorMethodResult(b1, b2, R, p, valid)
 
 
-def horn_batch(points_a: np.ndarray, points_b: np.ndarray):
+def horn_batch(points_a: FloatArray, points_b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Horn's absolute orientation for n frames at once: ``points_a`` (n, k, 3), ``points_b`` (k, 3).
 
     Returns R (n, 3, 3), p (n, 3) with ``points_a ~= R @ points_b + p`` (Eq. 2.10-2.15).
@@ -122,10 +130,10 @@ def horn_batch(points_a: np.ndarray, points_b: np.ndarray):
         q[ok] = V[:, :, -1]
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
     q0, qx, qy, qz = q.T
-    R = np.stack([
+    R: FloatArray = np.stack([
         np.stack([q0 * q0 + qx * qx - qy * qy - qz * qz, 2 * (qx * qy - q0 * qz), 2 * (qx * qz + q0 * qy)], -1),
         np.stack([2 * (qy * qx + q0 * qz), q0 * q0 - qx * qx + qy * qy - qz * qz, 2 * (qy * qz - q0 * qx)], -1),
         np.stack([2 * (qz * qx - q0 * qy), 2 * (qz * qy + q0 * qx), q0 * q0 - qx * qx - qy * qy + qz * qz], -1),
     ], -2)
-    p = ca - np.einsum("nij,j->ni", R, cb)
+    p: FloatArray = ca - np.einsum("nij,j->ni", R, cb)
     return R, p
