@@ -14,19 +14,31 @@ kind: both forms agree to 1e-12 and match finite differences on the manifold.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, TypeVar, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import ModelError
-from ..model.kinds import CLOSURE_SPECS
-from ..model.mechanism import Closure, Mechanism
+from ..geometry.rotations import FloatArray
+from ..model.kinds import CLOSURE_SPECS, Closure
+from ..model.mechanism import Mechanism
 from .state import BatchKinematics
+
+if TYPE_CHECKING:  # CasADi is imported only where an expression is built
+    from ..geometry.symbolic import Expression, Placement
+
+#: a parameter's position in the NLP's parameter vector ``theta``
+ParameterIndex = Callable[[str], int]
 
 #: kind name -> class; filled by :func:`register_closure`
 CLOSURE_TERMS: dict[str, type[ClosureTerm]] = {}
 
+_TermT = TypeVar("_TermT", bound="ClosureTerm")
 
-def register_closure(cls):
+
+def register_closure(cls: type[_TermT]) -> type[_TermT]:
     """Class decorator: register a :class:`ClosureTerm` subclass under its ``kind``, which must
     have a file spec (:data:`kneeopt.model.kinds.CLOSURE_SPECS`)."""
     if cls.kind not in CLOSURE_SPECS:
@@ -57,7 +69,8 @@ class ClosureTerm(ABC):
         self.name = closure.name
 
     @abstractmethod
-    def expression(self, frames: dict, theta, index, q):
+    def expression(self, frames: dict[str, Placement], theta: Expression, index: ParameterIndex,
+                   q: Expression) -> Expression:
         """Residual (size x 1 CasADi expression) [unit] from twin placements ``frames`` (objects
         with ``R`` 3x3 and ``p`` 3x1), the parameter vector ``theta`` (SI, ``index(name)`` its
         position), and the configuration ``q`` (nq)."""
@@ -70,14 +83,14 @@ class ClosureTerm(ABC):
     checked: bool = False
 
     @abstractmethod
-    def value(self, bk: BatchKinematics) -> np.ndarray:
+    def value(self, bk: BatchKinematics) -> FloatArray:
         """Residual (N, size) [m] at the batch's configurations."""
 
     @abstractmethod
-    def jacobian(self, bk: BatchKinematics) -> np.ndarray:
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         """Residual Jacobian (N, size, nv) with respect to the tangent of the configuration."""
 
-    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         """Both at once; a term may override it to share intermediate results."""
         return self.value(bk), self.jacobian(bk)
 
@@ -94,7 +107,7 @@ _TWO_BODIES = """<robot name="{name}">
 
 
 class _PointPair(ClosureTerm):
-    def __init__(self, closure, mech):
+    def __init__(self, closure: Closure, mech: Mechanism) -> None:
         super().__init__(closure, mech)
         self.frames = (closure.point1, closure.point2)
 
@@ -107,13 +120,14 @@ class CoincidenceTerm(_PointPair):
     size = 3
     example = _TWO_BODIES.format(name="coincident", closure='<closure name="pair" type="coincident" point1="A" point2="B"/>')
 
-    def expression(self, frames, theta, index, q):
+    def expression(self, frames: dict[str, Placement], theta: Expression, index: ParameterIndex,
+                   q: Expression) -> Expression:
         return frames[self.closure.point1].p - frames[self.closure.point2].p
 
-    def value(self, bk):
+    def value(self, bk: BatchKinematics) -> FloatArray:
         return bk.position(self.closure.point1) - bk.position(self.closure.point2)
 
-    def jacobian(self, bk):
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         return bk.linear_jacobian(self.closure.point1) - bk.linear_jacobian(self.closure.point2)
 
 
@@ -125,29 +139,32 @@ class DistanceTerm(_PointPair):
     example = _TWO_BODIES.format(name="distance", closure='<closure name="link" type="distance" point1="A" point2="B" '
                                  'length="0.03"/>')
 
-    def expression(self, frames, theta, index, q):
+    def expression(self, frames: dict[str, Placement], theta: Expression, index: ParameterIndex,
+                   q: Expression) -> Expression:
         import casadi as ca
 
         d = frames[self.closure.point1].p - frames[self.closure.point2].p
         return ca.sqrt(ca.dot(d, d)) - theta[index(self.closure.length)]
 
-    def __init__(self, closure, mech):
+    def __init__(self, closure: Closure, mech: Mechanism) -> None:
         super().__init__(closure, mech)
         self.length = mech.value(closure.length)
 
-    def value(self, bk):
+    def value(self, bk: BatchKinematics) -> FloatArray:
         d = bk.position(self.closure.point1) - bk.position(self.closure.point2)
-        return np.sqrt(np.einsum("ni,ni->n", d, d))[:, None] - self.length
+        r: FloatArray = np.sqrt(np.einsum("ni,ni->n", d, d))[:, None] - self.length
+        return r
 
-    def jacobian(self, bk):
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         return self.value_and_jacobian(bk)[1]
 
-    def value_and_jacobian(self, bk):
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         d = bk.position(self.closure.point1) - bk.position(self.closure.point2)
         n = np.sqrt(np.einsum("ni,ni->n", d, d))
         u = d / n[:, None]
         dJ = bk.linear_jacobian(self.closure.point1) - bk.linear_jacobian(self.closure.point2)
-        return (n - self.length)[:, None], np.einsum("ni,niv->nv", u, dJ)[:, None, :]
+        J: FloatArray = np.einsum("ni,niv->nv", u, dJ)[:, None, :]
+        return (n - self.length)[:, None], J
 
 
 @register_closure
@@ -170,21 +187,23 @@ class SpherePlaneTerm(_PointPair):
     example = _TWO_BODIES.format(name="sphere_plane", closure='<closure name="contact" type="sphere_plane" sphere="A" '
                                  'plane_point="B" radius="0.025" normal="0.1 1 0.2"/>')
 
-    def __init__(self, closure, mech):
+    def __init__(self, closure: Closure, mech: Mechanism) -> None:
         import coal
 
         super().__init__(closure, mech)
         self._coal = coal
-        self.sphere_link = mech.point(closure.point1).link
-        self.plane_link = mech.point(closure.point2).link
+        self.sphere_link: str = mech.point(closure.point1).link
+        self.plane_link: str = mech.point(closure.point2).link
         self.oriented = (self.sphere_link, self.plane_link)
         self.sphere = coal.Sphere(mech.value(closure.radius))
-        self.normal_local = np.asarray(closure.normal, dtype=float)
+        self.normal_local: FloatArray = np.asarray(closure.normal, dtype=float)
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
-        self._stamp = None
+        self._stamp: tuple[BatchKinematics, int] | None = None
+        # distances (N,), witness points on the sphere and on the plane (N, 3), coal's normals (N, 3)
+        self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
-    def _distance(self, bk):
+    def _distance(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         # the batch itself, not its id(), keys the cache: a new batch may reuse a freed one's id
         if self._stamp is not None and self._stamp[0] is bk and self._stamp[1] == bk.stamp:
             return self._cache
@@ -209,23 +228,26 @@ class SpherePlaneTerm(_PointPair):
         self._stamp = (bk, bk.stamp)
         return self._cache
 
-    def value(self, bk):
+    def value(self, bk: BatchKinematics) -> FloatArray:
         return self._distance(bk)[0][:, None]
 
-    def centre_distance(self, bk) -> np.ndarray:
+    def centre_distance(self, bk: BatchKinematics) -> FloatArray:
         """Signed distance (N,) [m] of the sphere centre from the plane along the normal."""
         C = bk.position(self.closure.point1)
         P = bk.position(self.closure.point2)
         Rn = bk.rotation(self.plane_link) @ self.normal_local
-        return np.einsum("ni,ni->n", C - P, Rn)
+        dist: FloatArray = np.einsum("ni,ni->n", C - P, Rn)
+        return dist
 
-    def jacobian(self, bk):
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         _, W1, W2, Nrm = self._distance(bk)
         J1 = bk.material_point_jacobian(self.sphere_link, W1)
         J2 = bk.material_point_jacobian(self.plane_link, W2)
-        return np.einsum("ni,niv->nv", Nrm, J2 - J1)[:, None, :]
+        J: FloatArray = np.einsum("ni,niv->nv", Nrm, J2 - J1)[:, None, :]
+        return J
 
-    def expression(self, frames, theta, index, q):
+    def expression(self, frames: dict[str, Placement], theta: Expression, index: ParameterIndex,
+                   q: Expression) -> Expression:
         # the signed distance of the sphere centre from the plane, minus the radius
         import casadi as ca
 
@@ -233,7 +255,7 @@ class SpherePlaneTerm(_PointPair):
         n = frames[self.plane_link].R @ ca.DM(self.normal_local)
         return ca.dot(n, frames[c.point1].p - frames[c.point2].p) - theta[index(c.radius)]
 
-    def check(self, bk, where, source=None):
+    def check(self, bk: BatchKinematics, where: str, source: str | None = None) -> None:
         """The sphere centre on the normal's positive side (see :func:`check_contact_sides`)."""
         d = self.centre_distance(bk)
         bad = np.flatnonzero(~(d > 0))
@@ -251,22 +273,23 @@ class PiecewisePolynomial:
     the last; evaluated in numpy (:meth:`__call__`, :meth:`derivative`) and CasADi (:meth:`casadi`)
     from the same coefficients. The pieces are data (no parameters)."""
 
-    def __init__(self, starts, coefficients):
-        self.starts = np.asarray(starts, dtype=float)
-        self.c = np.asarray(coefficients, dtype=float).reshape(len(self.starts), -1)
+    def __init__(self, starts: npt.ArrayLike, coefficients: npt.ArrayLike) -> None:
+        self.starts: FloatArray = np.asarray(starts, dtype=float)
+        self.c: FloatArray = np.asarray(coefficients, dtype=float).reshape(len(self.starts), -1)
 
     @classmethod
-    def polynomial(cls, coefficients) -> PiecewisePolynomial:
+    def polynomial(cls, coefficients: Sequence[float]) -> PiecewisePolynomial:
         return cls([0.0], [coefficients])
 
     @classmethod
-    def natural_cubic_spline(cls, x, y) -> PiecewisePolynomial:
+    def natural_cubic_spline(cls, x: npt.ArrayLike, y: npt.ArrayLike) -> PiecewisePolynomial:
         """The natural cubic spline through knots ``x`` (strictly increasing), ``y``: second
         derivatives M from the tridiagonal system with ``M[0] = M[-1] = 0``."""
-        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        n = len(x) - 1
-        h = np.diff(x)
-        slope = np.diff(y) / h
+        xs: FloatArray = np.asarray(x, dtype=float)
+        ys: FloatArray = np.asarray(y, dtype=float)
+        n = len(xs) - 1
+        h = np.diff(xs)
+        slope = np.diff(ys) / h
         M = np.zeros(n + 1)
         if n > 1:
             A = np.zeros((n - 1, n - 1))
@@ -277,36 +300,36 @@ class PiecewisePolynomial:
                 if i < n - 2:
                     A[i, i + 1] = h[i + 1]
             M[1:n] = np.linalg.solve(A, 6 * np.diff(slope))
-        c = np.column_stack([y[:-1], slope - h * (2 * M[:-1] + M[1:]) / 6, M[:-1] / 2, np.diff(M) / (6 * h)])
-        return cls(x[:-1], c)
+        c = np.column_stack([ys[:-1], slope - h * (2 * M[:-1] + M[1:]) / 6, M[:-1] / 2, np.diff(M) / (6 * h)])
+        return cls(xs[:-1], c)
 
-    def _piece(self, x):
+    def _piece(self, x: FloatArray) -> npt.NDArray[np.intp]:
         return np.searchsorted(self.starts[1:], x, side="right")
 
-    def __call__(self, x):
-        x = np.asarray(x, dtype=float)
-        i = self._piece(x)
-        t = x - self.starts[i]
+    def __call__(self, x: npt.ArrayLike) -> FloatArray:
+        xa: FloatArray = np.asarray(x, dtype=float)
+        i = self._piece(xa)
+        t = xa - self.starts[i]
         out = np.zeros_like(t)
         for k in range(self.c.shape[1] - 1, -1, -1):
             out = out * t + self.c[i, k]
         return out
 
-    def derivative(self, x):
-        x = np.asarray(x, dtype=float)
-        i = self._piece(x)
-        t = x - self.starts[i]
+    def derivative(self, x: npt.ArrayLike) -> FloatArray:
+        xa: FloatArray = np.asarray(x, dtype=float)
+        i = self._piece(xa)
+        t = xa - self.starts[i]
         out = np.zeros_like(t)
         for k in range(self.c.shape[1] - 1, 0, -1):
             out = out * t + k * self.c[i, k]
         return out
 
-    def casadi(self, x):
+    def casadi(self, x: Expression) -> Expression:
         import casadi as ca
 
-        def piece(i):
+        def piece(i: int) -> Expression:
             t = x - self.starts[i]
-            out = 0
+            out: Expression = 0
             for k in range(self.c.shape[1] - 1, -1, -1):
                 out = out * t + float(self.c[i, k])
             return out
@@ -317,7 +340,7 @@ class PiecewisePolynomial:
         return expr
 
 
-def coupling_function(function: str, values) -> PiecewisePolynomial:
+def coupling_function(function: str, values: Sequence[float]) -> PiecewisePolynomial:
     """The function of a ``coupling`` closure (:class:`kneeopt.model.kinds.CouplingSpec`)."""
     if function == "natural_cubic_spline":
         n = len(values) // 2
@@ -344,26 +367,29 @@ class CouplingTerm(ClosureTerm):
              x="-0.5 0 0.6 1.2 2.0" y="0.001 0 -0.002 -0.004 -0.003"/>
   </kneeopt></robot>"""
 
-    def __init__(self, closure, mech):
+    def __init__(self, closure: Closure, mech: Mechanism) -> None:
         super().__init__(closure, mech)
         js = mech.pinocchio.joints
         self.joint, self.driver = js[closure.joint], js[closure.driver]
         self.unit = "m" if mech.joint(closure.joint).type == "prismatic" else "rad"
         self.f = coupling_function(closure.function, closure.values)
         nv = mech.pinocchio.model.nv
-        self._eJ = np.zeros(nv)
+        self._eJ: FloatArray = np.zeros(nv)
         self._eJ[self.joint.idx_v] = 1.0
-        self._eD = np.zeros(nv)
+        self._eD: FloatArray = np.zeros(nv)
         self._eD[self.driver.idx_v] = 1.0
 
-    def value(self, bk):
-        return (bk.Q[:, self.joint.idx_q] - self.f(bk.Q[:, self.driver.idx_q]))[:, None]
+    # bk.Q is set once the batch has been updated, which the solver does before asking a term
+    def value(self, bk: BatchKinematics) -> FloatArray:
+        Q = cast(FloatArray, bk.Q)
+        return (Q[:, self.joint.idx_q] - self.f(Q[:, self.driver.idx_q]))[:, None]
 
-    def jacobian(self, bk):
-        d = self.f.derivative(bk.Q[:, self.driver.idx_q])
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
+        d = self.f.derivative(cast(FloatArray, bk.Q)[:, self.driver.idx_q])
         return (self._eJ[None, :] - d[:, None] * self._eD[None, :])[:, None, :]
 
-    def expression(self, frames, theta, index, q):
+    def expression(self, frames: dict[str, Placement], theta: Expression, index: ParameterIndex,
+                   q: Expression) -> Expression:
         return q[self.joint.idx_q] - self.f.casadi(q[self.driver.idx_q])
 
 

@@ -14,22 +14,29 @@ order :func:`make_driver` tries them; ``tests/test_kind_contract.py`` checks eve
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, TypeVar, cast
 
 import numpy as np
 
 from ..errors import DriverRangeError, UnknownNameError
-from ..geometry import flexion_from_matrix
+from ..geometry import Anatomy, flexion_from_matrix
+from ..geometry.rotations import FloatArray
 from ..model.mechanism import Mechanism
 from ..units import display_unit, to_display
 from .state import BatchKinematics
+
+if TYPE_CHECKING:  # CasADi is imported only where an expression is built
+    from ..geometry.symbolic import Expression, Placement
 
 FLEXION_NAMES = ("flexion", "alpha")
 
 #: driver classes in the order :func:`make_driver` tries them; filled by :func:`register_driver`
 DRIVER_KINDS: list[type[Driver]] = []
 
+_DriverT = TypeVar("_DriverT", bound="Driver")
 
-def register_driver(cls):
+
+def register_driver(cls: type[_DriverT]) -> type[_DriverT]:
     """Class decorator: register a :class:`Driver` subclass (its ``kind``, ``names`` and ``example``)."""
     if any(c.kind == cls.kind for c in DRIVER_KINDS):
         raise ValueError(f"driver kind '{cls.kind}' is registered twice")
@@ -37,7 +44,7 @@ def register_driver(cls):
     return cls
 
 
-def flexion_alpha(R):
+def flexion_alpha(R: FloatArray | Expression) -> FloatArray | Expression:
     """Grood-Suntay flexion ``alpha = atan2(r21, r22)`` (seed 000 Eq. 2.18) of anatomical rotations
     ``A_tibia^-1 R_tibia_femur A_femur`` (:mod:`kneeopt.geometry.anatomy`): numpy (..., 3, 3) or a CasADi
     3x3, by the geometry layer's one formula in each form."""
@@ -61,20 +68,24 @@ class Driver(ABC):
     frames: tuple[str, ...] = ()
     oriented: tuple[str, ...] = ()
 
+    if TYPE_CHECKING:
+        # every kind is built as ``cls(mech, name)`` (:func:`make_driver`)
+        def __init__(self, mech: Mechanism, name: str) -> None: ...
+
     @abstractmethod
-    def value(self, bk: BatchKinematics) -> np.ndarray:
+    def value(self, bk: BatchKinematics) -> FloatArray:
         """Driver value (N,) [rad or m] at the batch's configurations."""
 
     @abstractmethod
-    def jacobian(self, bk: BatchKinematics) -> np.ndarray:
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         """Driver Jacobian (N, nv) with respect to the tangent of the configuration."""
 
-    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[np.ndarray, np.ndarray]:
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         """Both at once; a driver may override it to share intermediate results."""
         return self.value(bk), self.jacobian(bk)
 
     @abstractmethod
-    def expression(self, frames: dict, q):
+    def expression(self, frames: dict[str, Placement], q: Expression) -> Expression:
         """The value as a CasADi scalar from twin placements ``frames`` and the configuration ``q`` (nq)."""
 
     @classmethod
@@ -117,7 +128,7 @@ class PointAngleDriver(Driver):
     example = (_KNEE.format(name="angle"), "delta")
 
     @classmethod
-    def names(cls, mech):
+    def names(cls, mech: Mechanism) -> list[str]:
         return [d.name for d in mech.drivers]
 
     def __init__(self, mech: Mechanism, name: str):
@@ -127,26 +138,27 @@ class PointAngleDriver(Driver):
         self.frames = (d.vertex, d.point1, d.point2)
         self.range = (0.0, np.pi)
 
-    def _vectors(self, bk):
+    def _vectors(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         v = bk.position(self.vertex)
         return bk.position(self.p1) - v, bk.position(self.p2) - v
 
-    def expression(self, frames, q):
+    def expression(self, frames: dict[str, Placement], q: Expression) -> Expression:
         import casadi as ca
 
         v = frames[self.vertex].p
         u, w = frames[self.p1].p - v, frames[self.p2].p - v
         return ca.atan2(ca.norm_2(ca.cross(u, w)), ca.dot(u, w))
 
-    def value(self, bk):
+    def value(self, bk: BatchKinematics) -> FloatArray:
         u, w = self._vectors(bk)
         c = _cross(u, w)
-        return np.arctan2(np.sqrt((c * c).sum(axis=1)), (u * w).sum(axis=1))
+        angle: FloatArray = np.arctan2(np.sqrt((c * c).sum(axis=1)), (u * w).sum(axis=1))
+        return angle
 
-    def jacobian(self, bk):
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         return self.value_and_jacobian(bk)[1]
 
-    def value_and_jacobian(self, bk):
+    def value_and_jacobian(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         u, w = self._vectors(bk)
         nu = np.sqrt((u * u).sum(axis=1))[:, None]
         nw = np.sqrt((w * w).sum(axis=1))[:, None]
@@ -154,7 +166,7 @@ class PointAngleDriver(Driver):
         c = (uh * wh).sum(axis=1)[:, None]
         x = _cross(uh, wh)
         s = np.sqrt((x * x).sum(axis=1))[:, None]  # sin of the angle, exact near 0 and pi
-        angle = np.arctan2(s[:, 0], c[:, 0])
+        angle: FloatArray = np.arctan2(s[:, 0], c[:, 0])
         s = np.maximum(s, 1e-300)
         Jv = bk.linear_jacobian(self.vertex)
         gu = (wh - c * uh) / (nu * s)
@@ -173,7 +185,7 @@ class JointDriver(Driver):
     example = (_KNEE.format(name="joint"), "knee")
 
     @classmethod
-    def names(cls, mech):
+    def names(cls, mech: Mechanism) -> list[str]:
         return [n for n, js in mech.pinocchio.joints.items() if js.nv == 1 and js.nq == 1]
 
     def __init__(self, mech: Mechanism, joint: str):
@@ -185,16 +197,17 @@ class JointDriver(Driver):
         lo = j.lower if j.lower is not None else (-np.pi if self.unit == "rad" else -np.inf)
         hi = j.upper if j.upper is not None else (np.pi if self.unit == "rad" else np.inf)
         self.range = (lo, hi)
-        self._e = np.zeros(mech.pinocchio.model.nv)
+        self._e: FloatArray = np.zeros(mech.pinocchio.model.nv)
         self._e[self.idx_v] = 1.0
 
-    def value(self, bk):
-        return bk.Q[:, self.idx_q].copy()
+    # bk.Q is set once the batch has been updated, which the solver does before asking a driver
+    def value(self, bk: BatchKinematics) -> FloatArray:
+        return cast(FloatArray, bk.Q)[:, self.idx_q].copy()
 
-    def jacobian(self, bk):
-        return np.broadcast_to(self._e, (bk.Q.shape[0], self._e.shape[0]))
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
+        return np.broadcast_to(self._e, (cast(FloatArray, bk.Q).shape[0], self._e.shape[0]))
 
-    def expression(self, frames, q):
+    def expression(self, frames: dict[str, Placement], q: Expression) -> Expression:
         return q[self.idx_q]
 
 
@@ -208,34 +221,35 @@ class FlexionDriver(Driver):
     example = (_KNEE.format(name="flexion"), "flexion")
 
     @classmethod
-    def names(cls, mech):
+    def names(cls, mech: Mechanism) -> list[str]:
         return list(FLEXION_NAMES)
 
     def __init__(self, mech: Mechanism, name: str = "flexion"):
-        an = mech.anatomy
+        an = cast(Anatomy, mech.anatomy)  # the mechanism sets its (declared or assumed) anatomy when built
         self.name = name
         self.tibia, self.femur = an.tibia, an.femur
         self.A_tibia, self.A_femur = an.A_tibia, an.A_femur
         self.oriented = (self.tibia, self.femur)
         self.range = (-np.pi, np.pi)
 
-    def _R(self, bk):
+    def _R(self, bk: BatchKinematics) -> tuple[FloatArray, FloatArray]:
         Mt = bk.rotation(self.tibia) @ self.A_tibia  # world rotation of the tibia's anatomical frame
         Mf = bk.rotation(self.femur) @ self.A_femur
-        return Mt, np.einsum("nji,njk->nik", Mt, Mf)
+        R: FloatArray = np.einsum("nji,njk->nik", Mt, Mf)
+        return Mt, R
 
-    def value(self, bk):
+    def value(self, bk: BatchKinematics) -> FloatArray:
         _, R = self._R(bk)
         return flexion_alpha(R)
 
-    def expression(self, frames, q):
+    def expression(self, frames: dict[str, Placement], q: Expression) -> Expression:
         import casadi as ca
 
         Mt = frames[self.tibia].R @ ca.DM(self.A_tibia)
         Mf = frames[self.femur].R @ ca.DM(self.A_femur)
         return flexion_alpha(Mt.T @ Mf)
 
-    def jacobian(self, bk):
+    def jacobian(self, bk: BatchKinematics) -> FloatArray:
         Mt, R = self._R(bk)
         # femur's angular velocity relative to the tibia, in the tibia's anatomical frame, (N, 3, nv)
         W = np.einsum("nji,njv->niv", Mt, bk.angular_jacobian(self.femur) - bk.angular_jacobian(self.tibia))
@@ -243,10 +257,11 @@ class FlexionDriver(Driver):
         d10 = R[:, 0, 0, None] * W[:, 2] - R[:, 2, 0, None] * W[:, 0]
         d11 = R[:, 0, 1, None] * W[:, 2] - R[:, 2, 1, None] * W[:, 0]
         r10, r11 = R[:, 1, 0, None], R[:, 1, 1, None]
-        return (r11 * d10 - r10 * d11) / (r10 * r10 + r11 * r11)
+        J: FloatArray = (r11 * d10 - r10 * d11) / (r10 * r10 + r11 * r11)
+        return J
 
 
-def _cross(u, w):
+def _cross(u: FloatArray, w: FloatArray) -> FloatArray:
     """Row-wise cross product of (N, 3) arrays (faster than ``np.cross`` for small N)."""
     out = np.empty_like(u)
     out[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
