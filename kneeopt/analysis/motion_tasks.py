@@ -25,12 +25,16 @@ computed in SI and reported in mm and degrees by ``to_dict``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
 from ..geometry import axis_angle_from_matrix, rotation_angle
+from ..geometry.rotations import FloatArray
 from ..kinematics.fits import (
     CircleFit,
     CommonRadiusFit,
@@ -59,7 +63,7 @@ def _need(motion: Motion, n: int, task: str) -> None:
         raise DataError(f"{task.upper()} needs at least {n} poses, the motion has {len(motion)}")
 
 
-def _reference_index(motion: Motion, which) -> int:
+def _reference_index(motion: Motion, which: str | int) -> int:
     if which == "first":
         return 0
     if which == "last":
@@ -108,8 +112,8 @@ class MT1Result:
     center_distance: float
     extension_index: int
 
-    def to_dict(self) -> dict:
-        def circ(c: CircleFit) -> dict:
+    def to_dict(self) -> dict[str, object]:
+        def circ(c: CircleFit) -> dict[str, object]:
             return {
                 "center_mm": (c.center / MM).tolist(), "radius_mm": c.radius / MM, "rms_mm": c.rms / MM,
                 "converged": c.converged, "ill_conditioned": c.ill_conditioned,
@@ -139,7 +143,10 @@ class MT1Result:
 
 
 def analyze_mt1(
-    motion: Motion, extension="last", phase_limits_deg=(20.0, 50.0), radius: float | None = None
+    motion: Motion,
+    extension: str | int = "last",
+    phase_limits_deg: tuple[float, float] = (20.0, 50.0),
+    radius: float | None = None,
 ) -> MT1Result:
     """MT1 analysis.
 
@@ -207,7 +214,7 @@ class MT2Result:
     off_axis_max: float
     neutral_index: int
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         return {
             "task": "mt2",
             "n_poses": int(len(self.rotation)),
@@ -221,26 +228,29 @@ class MT2Result:
         }
 
 
-def _axis_spec(internal_axis) -> np.ndarray | None:
+def _axis_spec(internal_axis: str | npt.ArrayLike | None) -> FloatArray | None:
     if internal_axis is None:
         return None
     if isinstance(internal_axis, str):
         t = internal_axis.strip().lower()
         names = {"x": 0, "y": 1, "z": 2}
         if t.lstrip("+-") in names:
-            v = np.eye(3)[names[t.lstrip("+-")]] * (-1.0 if t.startswith("-") else 1.0)
+            v: FloatArray = np.eye(3)[names[t.lstrip("+-")]] * (-1.0 if t.startswith("-") else 1.0)
             return v
         try:
             internal_axis = [float(x) for x in t.split(",")]
         except ValueError:
             raise DataError(f"internal axis '{internal_axis}' must be x, -y, ... or three numbers 'ax,ay,az'") from None
-    v = np.asarray(internal_axis, float).reshape(-1)
-    if v.shape != (3,) or not np.isfinite(v).all() or np.linalg.norm(v) == 0:
+    w: FloatArray = np.asarray(internal_axis, float).reshape(-1)
+    if w.shape != (3,) or not np.isfinite(w).all() or np.linalg.norm(w) == 0:
         raise DataError(f"internal axis {internal_axis!r} must be a non-zero finite 3-vector (x, -y, ... or 'ax,ay,az')")
-    return v / np.linalg.norm(v)
+    unit: FloatArray = w / np.linalg.norm(w)
+    return unit
 
 
-def analyze_mt2(motion: Motion, neutral="first", internal_axis=None) -> MT2Result:
+def analyze_mt2(
+    motion: Motion, neutral: str | int = "first", internal_axis: str | npt.ArrayLike | None = None
+) -> MT2Result:
     """MT2 analysis.
 
     Parameters
@@ -255,18 +265,18 @@ def analyze_mt2(motion: Motion, neutral="first", internal_axis=None) -> MT2Resul
     _need(motion, 3, "mt2")
     ref = _reference_index(motion, neutral)
     Rs = motion.rotations
-    rod = []
+    rod_list: list[FloatArray] = []
     for R in Rs:
         s, th = axis_angle_from_matrix(R)
-        rod.append(np.tan(th / 2.0) * s if th < np.pi - 1e-9 else np.full(3, np.inf))
-    rod = np.array(rod)
+        rod_list.append(np.tan(th / 2.0) * s if th < np.pi - 1e-9 else np.full(3, np.inf))
+    rod: FloatArray = np.array(rod_list)
     u = rod / np.linalg.norm(rod, axis=1, keepdims=True).clip(1e-300)
     succ = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
-    vecs = []
+    vec_list: list[FloatArray] = []
     for R in Rs:
         s, th = axis_angle_from_matrix(Rs[ref].T @ R)
-        vecs.append(s * th)
-    vecs = np.array(vecs)
+        vec_list.append(s * th)
+    vecs: FloatArray = np.array(vec_list)
     if np.abs(vecs).max() < 1e-12:
         raise DataError("MT2: the motion has no rotation relative to the neutral pose")
     _, _, Vt = np.linalg.svd(vecs, full_matrices=False)
@@ -303,9 +313,9 @@ class MT3Result:
     projection: np.ndarray
     centre_of_axes: LinesPoint | None
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         pr = self.projection[np.isfinite(self.projection)]
-        out = {
+        out: dict[str, object] = {
             "task": "mt3",
             "n_poses": int(len(self.sphere.residuals)),
             "sphere": {
@@ -351,9 +361,13 @@ def analyze_mt3(motion: Motion, step: int = 1, min_angle_deg: float = 0.05) -> M
     return MT3Result(sphere, plane, screw, proj, centre)
 
 
-def analyze(motion: Motion, task: str, **options):
+def analyze(motion: Motion, task: str, **options: Any) -> MT1Result | MT2Result | MT3Result:
     """Dispatch to :func:`analyze_mt1`, :func:`analyze_mt2` or :func:`analyze_mt3`."""
     t = str(task).lower()
     if t not in TASKS:
         raise DataError(f"unknown task '{task}'; valid: {', '.join(TASKS)}")
-    return {"mt1": analyze_mt1, "mt2": analyze_mt2, "mt3": analyze_mt3}[t](motion, **options)
+    # the options are forwarded as keyword arguments to the analysis of the task
+    tasks: dict[str, Callable[..., MT1Result | MT2Result | MT3Result]] = {
+        "mt1": analyze_mt1, "mt2": analyze_mt2, "mt3": analyze_mt3
+    }
+    return tasks[t](motion, **options)

@@ -30,12 +30,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
+from ..geometry.rotations import FloatArray
 from ..units import MM
 
 _LEN = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|m)?\s*$")
@@ -79,9 +81,9 @@ class Detection(NamedTuple):
     ids : (n,) int, corner ids (row-major index of the inner corner)
     """
 
-    image_points: np.ndarray
-    object_points: np.ndarray
-    ids: np.ndarray
+    image_points: FloatArray
+    object_points: FloatArray
+    ids: npt.NDArray[np.int_]
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,7 @@ class Board:
         c, r = self.inner_size
         return c * r
 
-    def object_points(self) -> np.ndarray:
+    def object_points(self) -> FloatArray:
         """(n, 3) inner-corner coordinates [m] in the board frame, row-major (id = row * cols + col)."""
         c, r = self.inner_size
         j, i = np.mgrid[0:r, 0:c]
@@ -185,7 +187,7 @@ class Board:
         pts[:, 0] = i.ravel() * self.square
         pts[:, 1] = j.ravel() * self.square
         if self.kind == "charuco":
-            pts = np.asarray(self.opencv_board().getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+            pts = np.asarray(cast(cv2.aruco.CharucoBoard, self.opencv_board()).getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
         return pts
 
     def extent(self) -> tuple[float, float, float, float]:
@@ -195,20 +197,22 @@ class Board:
             return (-2 * s, (self.cols + 1) * s, -2 * s, (self.rows + 1) * s)
         return (-s, (self.cols + 1) * s, -s, (self.rows + 1) * s)
 
-    def opencv_board(self):
+    def opencv_board(self) -> cv2.aruco.CharucoBoard | None:
         """The ``cv2.aruco.CharucoBoard`` of a ChArUco spec (None for a chessboard)."""
         if self.kind != "charuco":
             return None
-        d = cv2.aruco.getPredefinedDictionary(_dictionaries()[self.dictionary])
+        # a ChArUco board always has a dictionary and a marker size
+        d = cv2.aruco.getPredefinedDictionary(_dictionaries()[cast(str, self.dictionary)])
         n = (self.cols * self.rows) // 2
         ids = np.arange(self.first_id, self.first_id + n, dtype=np.int32)
-        return cv2.aruco.CharucoBoard((self.cols, self.rows), self.square, self.marker, d, ids)
+        return cv2.aruco.CharucoBoard((self.cols, self.rows), self.square, cast(float, self.marker), d, ids)
 
     def describe(self) -> str:
         if self.kind == "chess":
             return f"chessboard {self.cols}x{self.rows} inner corners, square {self.square / MM:g} mm"
         return (
-            f"ChArUco {self.cols}x{self.rows} squares, square {self.square / MM:g} mm, marker {self.marker / MM:g} mm, "
+            f"ChArUco {self.cols}x{self.rows} squares, square {self.square / MM:g} mm, "
+            f"marker {cast(float, self.marker) / MM:g} mm, "
             f"{self.dictionary}, first id {self.first_id}"
         )
 
@@ -239,7 +243,7 @@ class Board:
             img = np.where(black, 0.0, 1.0).astype(np.float32)
         else:
             margin = px_per_square
-            inner = self.opencv_board().generateImage((w - 2 * margin, h - 2 * margin), marginSize=0, borderBits=1)
+            inner = cast(cv2.aruco.CharucoBoard, self.opencv_board()).generateImage((w - 2 * margin, h - 2 * margin), marginSize=0, borderBits=1)
             img = np.ones((h, w), np.float32)
             img[margin : h - margin, margin : w - margin] = inner.astype(np.float32) / 255.0
         return img, xmin + 0.5 * scale, ymin + 0.5 * scale, scale
@@ -265,13 +269,14 @@ class Board:
         corners, ids, _, _ = detector.detectBoard(gray)
         if ids is None or len(ids) < 4:
             return None
-        ids = ids.reshape(-1).astype(int)
+        # OpenCV's Mat stub loses the dtype; astype(int) gives the default integer
+        ids = cast(npt.NDArray[np.int_], ids.reshape(-1).astype(int))
         obj = self.object_points()[ids]
         corners = corners.reshape(-1, 1, 2).astype(np.float32)
         # the detector's own refinement is coarse; refine like a chessboard, window below half a square
         spacing = _charuco_spacing(corners.reshape(-1, 2), ids, self.cols - 1)
         # markers sit (square - marker) / 2 from the corners: keep their edges out of the window
-        margin_px = spacing * (1.0 - self.marker / self.square) / 2.0
+        margin_px = spacing * (1.0 - cast(float, self.marker) / self.square) / 2.0
         win = max(1, min(_window(subpix_window, spacing), int(margin_px) - 1))
         term = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 40, 0.001)
         corners = cv2.cornerSubPix(gray, corners, (win, win), (-1, -1), term)
@@ -282,15 +287,15 @@ class Board:
 #: milliseconds instead of seconds (it changes no corner that is found)
 CHESS_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
 
-_DETECTORS: dict[str, object] = {}
+_DETECTORS: dict[str, cv2.aruco.CharucoDetector] = {}
 
 
-def _charuco_detector(board: Board):
+def _charuco_detector(board: Board) -> cv2.aruco.CharucoDetector:
     key = board.spec or repr(board)
     det = _DETECTORS.get(key)
     if det is None:
         params = cv2.aruco.CharucoParameters()
-        det = cv2.aruco.CharucoDetector(board.opencv_board(), params)
+        det = cv2.aruco.CharucoDetector(cast(cv2.aruco.CharucoBoard, board.opencv_board()), params)
         _DETECTORS[key] = det
     return det
 

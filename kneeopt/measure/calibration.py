@@ -9,11 +9,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
 
 from ..errors import DataError
+from ..geometry.rotations import FloatArray
 from .boards import Board, Detection
 from .camera import Camera
 from .images import ImageSource, load_gray
@@ -41,12 +43,12 @@ class CalibrationResult:
 
     camera: Camera
     used: list[str]
-    per_image_rms_px: np.ndarray
+    per_image_rms_px: FloatArray
     skipped: list[tuple[str, str]] = field(default_factory=list)
-    poses: list[np.ndarray] = field(default_factory=list)
+    poses: list[FloatArray] = field(default_factory=list)
 
 
-def _name(src, k: int) -> str:
+def _name(src: ImageSource, k: int) -> str:
     return Path(src).name if isinstance(src, (str, Path)) else f"image{k:03d}"
 
 
@@ -78,7 +80,7 @@ def calibrate(
     if not images:
         raise DataError("no images to calibrate from")
     obj_pts, img_pts, used, skipped = [], [], [], []
-    size = None
+    size: tuple[int, int] | None = None
     for k, src in enumerate(images):
         name = _name(src, k)
         try:
@@ -108,10 +110,12 @@ def calibrate(
             f"only {len(used)} of {len(images)} images are usable for calibration, need at least "
             f"{max(min_views, MIN_VIEWS)} (board {board.spec or board.describe()}); skipped: {why}"
         )
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj_pts, img_pts, size, None, None)
+    # at least MIN_VIEWS images were used, so the first of them has set the size
+    image_size = cast(tuple[int, int], size)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj_pts, img_pts, image_size, None, None)
     dist = np.asarray(dist, dtype=float).reshape(-1)[:5]
     per_image = np.empty(len(used))
-    poses = []
+    poses: list[FloatArray] = []
     for i, (o, p, r, t) in enumerate(zip(obj_pts, img_pts, rvecs, tvecs)):
         proj, _ = cv2.projectPoints(o, r, t, K, dist)
         per_image[i] = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - p.reshape(-1, 2)) ** 2, axis=1))))
@@ -120,7 +124,7 @@ def calibrate(
         T[:3, 3] = np.asarray(t).reshape(3)
         poses.append(T)
     camera = Camera(
-        K, dist, size, float(rms),
+        K, dist, image_size, float(rms),
         [{"image": n, "rms_px": float(e)} for n, e in zip(used, per_image)],
         extra={"skipped": [{"image": n, "reason": r} for n, r in skipped], "board": board.spec or board.describe()},
     )

@@ -20,12 +20,15 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
-from ..files import atomic_write_json
+from ..files import StrPath, atomic_write_json
+from ..geometry.rotations import FloatArray
 
 REQUIRED_KEYS = ("camera_matrix", "dist_coeffs", "image_size")
 
@@ -52,10 +55,10 @@ class Camera:
     dist_coeffs: np.ndarray
     image_size: tuple[int, int]
     rms_px: float | None = None
-    per_image: list = field(default_factory=list)
-    extra: dict = field(default_factory=dict, compare=False)
+    per_image: list[dict[str, object]] = field(default_factory=list)
+    extra: dict[str, object] = field(default_factory=dict, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         K = np.asarray(self.camera_matrix, dtype=float)
         d = np.asarray(self.dist_coeffs, dtype=float).reshape(-1)
         if K.shape != (3, 3) or not np.isfinite(K).all():
@@ -94,21 +97,24 @@ class Camera:
     def cy(self) -> float:
         return float(self.camera_matrix[1, 2])
 
-    def project(self, points_camera: np.ndarray) -> np.ndarray:
+    def project(self, points_camera: npt.ArrayLike) -> FloatArray:
         """Pixels (n, 2) of points (n, 3) [m] given in the camera frame (z forward, y down)."""
         p = np.asarray(points_camera, dtype=np.float64).reshape(-1, 3)
         img, _ = cv2.projectPoints(p, np.zeros(3), np.zeros(3), self.camera_matrix, self.dist_coeffs)
-        return img.reshape(-1, 2)
+        # OpenCV returns float64 points for float64 input
+        return cast(FloatArray, img.reshape(-1, 2))
 
-    def undistort_pixels(self, pixels: np.ndarray) -> np.ndarray:
+    def undistort_pixels(self, pixels: npt.ArrayLike) -> FloatArray:
         """Normalised image coordinates (n, 2) (x/z, y/z) of distorted pixels (n, 2)."""
         p = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-        return cv2.undistortPoints(p, self.camera_matrix, self.dist_coeffs, None, None, None, crit).reshape(-1, 2)
+        out = cv2.undistortPoints(p, self.camera_matrix, self.dist_coeffs, None, None, None, crit)
+        # OpenCV returns float64 points for float64 input
+        return cast(FloatArray, out.reshape(-1, 2))
 
     # ------------------------------------------------------------------ JSON
-    def to_dict(self) -> dict:
-        out = {
+    def to_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {
             "camera_matrix": self.camera_matrix.tolist(),
             "dist_coeffs": self.dist_coeffs.tolist(),
             "dist_model": "k1, k2, p1, p2, k3",
@@ -119,12 +125,12 @@ class Camera:
         out.update(self.extra)
         return out
 
-    def to_json(self, path) -> Path:
+    def to_json(self, path: StrPath) -> Path:
         """Write ``camera.json`` atomically."""
         return atomic_write_json(path, self.to_dict())
 
     @classmethod
-    def from_json(cls, path) -> Camera:
+    def from_json(cls, path: StrPath) -> Camera:
         """Read a camera file; errors name the file and the missing or bad key."""
         path = Path(path)
         try:
@@ -138,7 +144,7 @@ class Camera:
         missing = [k for k in REQUIRED_KEYS if k not in data]
         if missing:
             raise DataError(f"{path}: camera file lacks key(s) {', '.join(missing)}; needed: {', '.join(REQUIRED_KEYS)}")
-        arrays = {}
+        arrays: dict[str, FloatArray] = {}
         for key, shape in (("camera_matrix", "a 3x3 matrix of numbers"), ("dist_coeffs", "5 numbers")):
             try:
                 arrays[key] = np.array(data[key], dtype=float)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -13,7 +14,7 @@ ImageSource = str | Path | np.ndarray
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
 
-def expand_images(args: list) -> list[Path]:
+def expand_images(args: Iterable[str | Path]) -> list[Path]:
     """Files and folders -> a list of image files (a folder gives its images, sorted by name).
 
     Raises :class:`DataError` when a path does not exist or no image is found.
@@ -40,10 +41,10 @@ def load_gray(src: ImageSource) -> np.ndarray:
     if isinstance(src, np.ndarray):
         img = src
     else:
-        img = cv2.imread(str(src), cv2.IMREAD_GRAYSCALE)
-        if img is None:
+        read: np.ndarray | None = cv2.imread(str(src), cv2.IMREAD_GRAYSCALE)
+        if read is None:
             raise DataError(f"{src}: cannot read image (missing, not an image, or unsupported format)")
-        return img
+        return read
     if img.ndim == 3:
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
     if img.ndim != 2:

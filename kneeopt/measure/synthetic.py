@@ -11,24 +11,31 @@ applied, and the image is quantised to uint8.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import DataError
 from ..geometry import matrix_from_axis_angle, pose_from
+from ..geometry.rotations import FloatArray
 from ..units import DEG
 from .boards import Board
 from .camera import Camera
+
+# a board's printed pattern: float32 image in [0, 1], board coordinates x0, y0 [m] of its pixel (0, 0),
+# metres per pixel
+Texture = tuple[npt.NDArray[np.float32], float, float, float]
 
 
 class BoardView(NamedTuple):
     """A board and its pose ``T_camera_board`` (4, 4) [m] (camera frame: z forward, x right, y down)."""
 
     board: Board
-    T_camera_board: np.ndarray
+    T_camera_board: FloatArray
 
 
 def genie_nano_camera(focal_mm: float = 8.0, distortion: bool = True) -> Camera:
@@ -50,10 +57,14 @@ def vga_camera(distortion: bool = True) -> Camera:
     return Camera(K, d, (640, 480))
 
 
-def look_at_pose(position_m, target_m=(0.0, 0.0, 0.0), tilt_deg=(0.0, 0.0, 0.0)) -> np.ndarray:
+def look_at_pose(
+    position_m: npt.ArrayLike,
+    target_m: npt.ArrayLike = (0.0, 0.0, 0.0),
+    tilt_deg: Iterable[float] = (0.0, 0.0, 0.0),
+) -> FloatArray:
     """Pose ``T_camera_board`` of a board centred at ``position_m`` (camera frame), facing the camera,
     then rotated by ``tilt_deg`` = (about board x, about board y, about board z) [deg]."""
-    R = np.eye(3)
+    R: FloatArray = np.eye(3)
     for axis, a in zip(np.eye(3), tilt_deg):
         R = R @ matrix_from_axis_angle(axis, a * DEG)
     return pose_from(R, np.asarray(position_m, dtype=float))
@@ -78,7 +89,7 @@ class SyntheticCamera:
     white: float = 0.88
     background: float = 0.45
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.supersample < 1:
             raise DataError("supersample must be at least 1")
         w, h = self.camera.image_size
@@ -86,9 +97,9 @@ class SyntheticCamera:
         n = self.camera.undistort_pixels(np.column_stack([u.ravel(), v.ravel()]))
         self._nx = n[:, 0].reshape(h, w).astype(np.float32)
         self._ny = n[:, 1].reshape(h, w).astype(np.float32)
-        self._textures: dict[str, tuple] = {}
+        self._textures: dict[str, Texture] = {}
 
-    def _texture(self, board: Board):
+    def _texture(self, board: Board) -> Texture:
         key = board.spec or repr(board)
         if key not in self._textures:
             self._textures[key] = board.texture(64)
@@ -119,7 +130,7 @@ class SyntheticCamera:
             return None
         return x0, y0, x1, y1
 
-    def render_float(self, views: list[BoardView]) -> np.ndarray:
+    def render_float(self, views: list[BoardView]) -> npt.NDArray[np.float32]:
         """Noise-free image (h, w) float32 in [0, 1] (no blur, no quantisation)."""
         w, h = self.camera.image_size
         img = np.full((h, w), self.background, np.float32)
@@ -168,7 +179,7 @@ class SyntheticCamera:
 
     def render(
         self, views: list[BoardView], noise: float = 0.0, blur_px: float = 0.0, rng: np.random.Generator | None = None
-    ) -> np.ndarray:
+    ) -> npt.NDArray[np.uint8]:
         """Grayscale uint8 image (h, w) of the boards.
 
         Parameters
@@ -180,9 +191,10 @@ class SyntheticCamera:
             Standard deviation of a Gaussian blur [px] (0: none).
         rng : numpy Generator, needed when ``noise > 0``.
         """
-        img = self.render_float(views) * 255.0
+        img: npt.NDArray[np.float32] = self.render_float(views) * 255.0
         if blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), blur_px)
+            # the blur keeps the float32 depth of its input
+            img = cast(npt.NDArray[np.float32], cv2.GaussianBlur(img, (0, 0), blur_px))
         if noise > 0:
             if rng is None:
                 raise DataError("a random generator is needed to add noise")

@@ -11,13 +11,14 @@ import sys
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import cv2
 import numpy as np
 
 from ..errors import DataError
 from ..geometry import inverse_pose, pose_from
+from ..geometry.rotations import FloatArray
 from ..motion import Motion
 from .boards import Board, Detection, check_distinct, check_trackable
 from .camera import Camera
@@ -30,7 +31,7 @@ class BoardPose(NamedTuple):
     T_camera_board : (4, 4) pose [m]; rms_px : reprojection RMS [px]; n_points : corners used.
     """
 
-    T_camera_board: np.ndarray
+    T_camera_board: FloatArray
     rms_px: float
     n_points: int
 
@@ -89,13 +90,14 @@ class FrameResult(NamedTuple):
     rms_thigh_px, rms_shank_px : reprojection RMS [px] (nan when not found).
     """
 
-    index: int
+    # the field shadows tuple.index (typeshed types it as a method); renaming it would change the public API
+    index: int  # type: ignore[assignment]
     name: str
     ok: bool
     reason: str
-    T_thigh_shank: np.ndarray | None
-    T_camera_thigh: np.ndarray | None
-    T_camera_shank: np.ndarray | None
+    T_thigh_shank: FloatArray | None
+    T_camera_thigh: FloatArray | None
+    T_camera_shank: FloatArray | None
     rms_thigh_px: float
     rms_shank_px: float
 
@@ -135,8 +137,9 @@ def track_frame(gray: np.ndarray, camera: Camera, thigh: Board, shank: Board, in
     if missing:
         return FrameResult(index, name, False, f"{' and '.join(missing)} board not found", None, None, None, np.nan, np.nan)
     try:
-        pa = estimate_pose(dets[0], camera)
-        pb = estimate_pose(dets[1], camera)
+        # both were found (none is missing)
+        pa = estimate_pose(cast(Detection, dets[0]), camera)
+        pb = estimate_pose(cast(Detection, dets[1]), camera)
     except DataError as exc:
         return FrameResult(index, name, False, str(exc), None, None, None, np.nan, np.nan)
     T = inverse_pose(pa.T_camera_board) @ pb.T_camera_board
@@ -191,7 +194,8 @@ def track(
     good = [f for f in frames if f.ok]
     motion = None
     if good:
-        poses = np.stack([f.T_thigh_shank for f in good])
+        # frames that succeeded carry their pose
+        poses = np.stack([cast(FloatArray, f.T_thigh_shank) for f in good])
         time = None if frame_rate_hz is None else np.array([f.index for f in good], float) / frame_rate_hz
         motion = Motion(
             poses, fixed_frame="thigh_pattern", moving_frame="shank_pattern", time=time,
