@@ -241,11 +241,10 @@ def _axis_spec(internal_axis: str | npt.ArrayLike | None) -> FloatArray | None:
             internal_axis = [float(x) for x in t.split(",")]
         except ValueError:
             raise DataError(f"internal axis '{internal_axis}' must be x, -y, ... or three numbers 'ax,ay,az'") from None
-    w: FloatArray = np.asarray(internal_axis, float).reshape(-1)
-    if w.shape != (3,) or not np.isfinite(w).all() or np.linalg.norm(w) == 0:
+    v = np.asarray(internal_axis, float).reshape(-1)
+    if v.shape != (3,) or not np.isfinite(v).all() or np.linalg.norm(v) == 0:
         raise DataError(f"internal axis {internal_axis!r} must be a non-zero finite 3-vector (x, -y, ... or 'ax,ay,az')")
-    unit: FloatArray = w / np.linalg.norm(w)
-    return unit
+    return v / np.linalg.norm(v)
 
 
 def analyze_mt2(

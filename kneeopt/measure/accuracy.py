@@ -21,19 +21,36 @@ experiment; every image has fresh sensor noise.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
+import numpy.typing as npt
 
 from ..geometry import matrix_from_axis_angle, pose_from
+from ..geometry.rotations import FloatArray
 from ..units import DEG, MM
 from .boards import Board
 from .calibration import calibrate
 from .camera import Camera
+from .images import ImageSource
 from .synthetic import BoardView, SyntheticCamera, genie_nano_camera, look_at_pose
 from .tracking import estimate_pose
 
-DIRECTIONS = {"parallel": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), "perpendicular": (np.array([0.0, 0.0, 1.0]),)}
+DIRECTIONS: dict[str, tuple[FloatArray, ...]] = {"parallel": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), "perpendicular": (np.array([0.0, 0.0, 1.0]),)}
+
+
+class StepResult(TypedDict):
+    """One measured step of :func:`accuracy_study` (lengths in metres)."""
+
+    operator: int
+    repeat: int
+    direction: str
+    axis: str
+    step: float
+    measured: float
+    error: float
 
 
 @dataclass
@@ -51,11 +68,11 @@ class AccuracyStudy:
         ``precision_cells`` per (direction, step).
     """
 
-    results: list[dict]
-    trueness: dict
-    precision: dict
-    precision_cells: dict = field(default_factory=dict)
-    settings: dict = field(default_factory=dict)
+    results: list[StepResult]
+    trueness: dict[tuple[str, float], tuple[float, float]]
+    precision: dict[str, float]
+    precision_cells: dict[tuple[str, float], dict[str, float]] = field(default_factory=dict)
+    settings: dict[str, object] = field(default_factory=dict)
 
     def table_4_1(self) -> str:
         """Text table like the seed's Table 4.1 (errors in mm)."""
@@ -74,7 +91,7 @@ class AccuracyStudy:
             f"{p['s_r'] / MM:>24.8f}{p['s_R'] / MM:>27.8f}{p['s_R_astm'] / MM:>26.8f}"
         )
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, object]:
         return {
             "settings": self.settings,
             "table_4_1": [
@@ -89,7 +106,7 @@ class AccuracyStudy:
         }
 
 
-def astm_precision(groups: list[np.ndarray]) -> dict:
+def astm_precision(groups: Sequence[npt.ArrayLike]) -> dict[str, float]:
     """Repeatability and reproducibility (Eq. 4.13-4.14) of p groups of n test results each.
 
     Returns ``{"s_r", "s_R", "s_R_astm", "p", "n"}``; ``s_R_astm = max(s_R, s_r)`` as ASTM E691 prescribes.
@@ -105,8 +122,10 @@ def astm_precision(groups: list[np.ndarray]) -> dict:
     return {"s_r": s_r, "s_R": s_R, "s_R_astm": max(s_R, s_r), "p": p, "n": n}
 
 
-def _synthetic_calibration(sc: SyntheticCamera, board: Board, rng, n_images: int, noise: float, blur: float) -> Camera:
-    images = []
+def _synthetic_calibration(
+    sc: SyntheticCamera, board: Board, rng: np.random.Generator, n_images: int, noise: float, blur: float
+) -> Camera:
+    images: list[ImageSource] = []
     for _ in range(n_images):
         tilt = (rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(-20, 20))
         pos = (rng.uniform(-0.04, 0.04), rng.uniform(-0.03, 0.03), rng.uniform(0.45, 0.6))
@@ -114,10 +133,22 @@ def _synthetic_calibration(sc: SyntheticCamera, board: Board, rng, n_images: int
     return calibrate(images, board).camera
 
 
-def _check_settings(*, operators, repeats, n_steps, noise, blur_px, distance, calibration_images, seed, steps):
+def _check_settings(
+    *,
+    operators: int,
+    repeats: int,
+    n_steps: int,
+    noise: float,
+    blur_px: float,
+    distance: float,
+    calibration_images: int,
+    seed: int,
+    steps: Sequence[float],
+) -> None:
     """Refuse settings that cannot give a study (before any image is rendered)."""
     from ..errors import DataError
 
+    v: float  # the value checked: the whole numbers first, then the levels
     for name, v, least in (("operators", operators, 1), ("repeats", repeats, 1), ("n_steps", n_steps, 1),
                            ("calibration_images", calibration_images, 0), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < least:
@@ -138,7 +169,7 @@ def accuracy_study(
     camera: Camera | None = None,
     board: Board | str = "chess:9x6:10mm",
     distance: float = 0.65,
-    steps=(0.2 * MM, 0.5 * MM),
+    steps: Sequence[float] = (0.2 * MM, 0.5 * MM),
     n_steps: int = 3,
     operators: int = 3,
     repeats: int = 3,
@@ -173,7 +204,7 @@ def accuracy_study(
     sc = SyntheticCamera(camera, supersample=supersample)
     xmin, xmax, ymin, ymax = board.extent()
     centre = np.array([(xmin + xmax) / 2, (ymin + ymax) / 2, 0.0])
-    results = []
+    results: list[StepResult] = []
     for op in range(operators):
         cam_op = _synthetic_calibration(sc, cboard, rng, calibration_images, noise, blur_px) if calibration_images else camera
         # each operator sets the pattern up a little differently, facing the camera
@@ -183,7 +214,7 @@ def accuracy_study(
             for dname, axes in DIRECTIONS.items():
                 for axis in axes:
                     for step in steps:
-                        measured_origin = []
+                        measured_origin: list[FloatArray] = []
                         for k in range(n_steps + 1):
                             p = start + k * step * axis - R @ centre
                             T = pose_from(R, p)
@@ -200,8 +231,8 @@ def accuracy_study(
                                 "operator": op, "repeat": rep, "direction": dname, "axis": "xyz"[int(np.argmax(axis))],
                                 "step": float(step), "measured": xe, "error": xe - float(step),
                             })
-    trueness = {}
-    cells = {}
+    trueness: dict[tuple[str, float], tuple[float, float]] = {}
+    cells: dict[tuple[str, float], dict[str, float]] = {}
     for dname in DIRECTIONS:
         for step in steps:
             rows = [r for r in results if r["direction"] == dname and r["step"] == step and np.isfinite(r["error"])]
@@ -212,11 +243,11 @@ def accuracy_study(
                     [np.array([r["error"] for r in rows if r["operator"] == op]) for op in range(operators)]
                 )
     finite = [r for r in results if np.isfinite(r["error"])]
-    precision = (
+    precision: dict[str, float] = (
         astm_precision([np.array([r["error"] for r in finite if r["operator"] == op]) for op in range(operators)])
         if operators > 1 else {}
     )
-    settings = {
+    settings: dict[str, object] = {
         "distance_mm": distance / MM, "steps_mm": [s / MM for s in steps], "n_steps": n_steps, "operators": operators,
         "repeats": repeats, "noise_gray_levels": noise, "blur_px": blur_px, "board": board.spec,
         "calibration_board": cboard.spec, "calibration_images": calibration_images, "seed": seed,

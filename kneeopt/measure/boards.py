@@ -187,7 +187,8 @@ class Board:
         pts[:, 0] = i.ravel() * self.square
         pts[:, 1] = j.ravel() * self.square
         if self.kind == "charuco":
-            pts = np.asarray(cast(cv2.aruco.CharucoBoard, self.opencv_board()).getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+            charuco = cast(cv2.aruco.CharucoBoard, self.opencv_board())  # a ChArUco spec has an OpenCV board
+            pts = np.asarray(charuco.getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
         return pts
 
     def extent(self) -> tuple[float, float, float, float]:
@@ -243,7 +244,8 @@ class Board:
             img = np.where(black, 0.0, 1.0).astype(np.float32)
         else:
             margin = px_per_square
-            inner = cast(cv2.aruco.CharucoBoard, self.opencv_board()).generateImage((w - 2 * margin, h - 2 * margin), marginSize=0, borderBits=1)
+            charuco = cast(cv2.aruco.CharucoBoard, self.opencv_board())  # a ChArUco spec has an OpenCV board
+            inner = charuco.generateImage((w - 2 * margin, h - 2 * margin), marginSize=0, borderBits=1)
             img = np.ones((h, w), np.float32)
             img[margin : h - margin, margin : w - margin] = inner.astype(np.float32) / 255.0
         return img, xmin + 0.5 * scale, ymin + 0.5 * scale, scale
