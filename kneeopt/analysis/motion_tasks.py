@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -360,6 +360,14 @@ def analyze_mt3(motion: Motion, step: int = 1, min_angle_deg: float = 0.05) -> M
     return MT3Result(sphere, plane, screw, proj, centre)
 
 
+@overload
+def analyze(motion: Motion, task: Literal["mt1"], **options: Any) -> MT1Result: ...
+@overload
+def analyze(motion: Motion, task: Literal["mt2"], **options: Any) -> MT2Result: ...
+@overload
+def analyze(motion: Motion, task: Literal["mt3"], **options: Any) -> MT3Result: ...
+@overload
+def analyze(motion: Motion, task: str, **options: Any) -> MT1Result | MT2Result | MT3Result: ...
 def analyze(motion: Motion, task: str, **options: Any) -> MT1Result | MT2Result | MT3Result:
     """Dispatch to :func:`analyze_mt1`, :func:`analyze_mt2` or :func:`analyze_mt3`."""
     t = str(task).lower()

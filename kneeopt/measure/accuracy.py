@@ -38,7 +38,9 @@ from .images import ImageSource
 from .synthetic import BoardView, SyntheticCamera, genie_nano_camera, look_at_pose
 from .tracking import estimate_pose
 
-DIRECTIONS: dict[str, tuple[FloatArray, ...]] = {"parallel": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), "perpendicular": (np.array([0.0, 0.0, 1.0]),)}
+DIRECTIONS: dict[str, tuple[FloatArray, ...]] = {
+    "parallel": (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), "perpendicular": (np.array([0.0, 0.0, 1.0]),)
+}
 
 
 class StepResult(TypedDict):

@@ -7,6 +7,7 @@ fewer than three usable views is an error.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import cast
@@ -53,7 +54,7 @@ def _name(src: ImageSource, k: int) -> str:
 
 
 def calibrate(
-    images: list[ImageSource], board: Board, subpix_window: int | None = None, min_views: int = MIN_VIEWS
+    images: Sequence[ImageSource], board: Board, subpix_window: int | None = None, min_views: int = MIN_VIEWS
 ) -> CalibrationResult:
     """Calibrate one camera from images of ``board``.
 
