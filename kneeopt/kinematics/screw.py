@@ -97,10 +97,10 @@ def displacement(T_i: np.ndarray, T_j: np.ndarray, frame: str = "fixed") -> np.n
     """
     D: np.ndarray
     if frame == "fixed":
-        D = T_j @ inverse_pose(T_i)
+        D = np.asarray(T_j @ inverse_pose(T_i), float)
         return D
     if frame == "moving":
-        D = inverse_pose(T_i) @ T_j
+        D = np.asarray(inverse_pose(T_i) @ T_j, float)
         return D
     raise DataError(f"unknown frame '{frame}'; valid: fixed, moving")
 

@@ -221,8 +221,8 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     times = np.zeros(n)
     status = ["skipped"] * n
     for i, f in enumerate(frames):
-        if f in skipped:
-            status[i] = skipped[f]
+        if int(f) in skipped:
+            status[i] = skipped[int(f)]
     if not todo:
         return TrialFit(frames, status, Q, closure, marker_mm, iters, times, short, labels, 0.0)
     W0 = np.broadcast_to(weights, (1, k))
