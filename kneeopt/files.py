@@ -4,6 +4,13 @@ A file is written atomically (complete or absent, never half-written). JSON is s
 NaN and infinities become ``null`` (JSON has no such numbers; ``json.dumps`` is called with
 ``allow_nan=False``, so nothing non-finite can slip through).
 
+An output file named by a flag (``--write``, ``--osim``, ``--figure``, ``--html``, a file
+``--out``) is checked by :func:`check_output_file` before any work, every output of a command
+before its first is written (:func:`check_output_files`), and the files of one command are
+written together by :func:`write_output_files`. "Writable" is found out, not assumed from the
+permission bits: a temporary file is made and removed in the folder (or its first existing
+ancestor), so a file system that takes no new files is refused even for root.
+
 An output folder (``--out DIR``) is written as a transaction, :class:`OutputFolder`:
 
 - before any work, the folder is checked: ``''``, a file, an unwritable folder, a folder under
@@ -54,6 +61,8 @@ FAILED = "failed"
 TASK_STORE = "tasks"
 TASK_STORE_MARK = "kneeopt-tasks.json"
 _STAGING_PREFIX = ".kneeopt-staging-"
+#: the temporary file made and removed to find out whether a folder takes new files
+_PROBE_PREFIX = ".kneeopt-probe-"
 _MANIFEST_FORMAT = "kneeopt-manifest/1"
 
 
@@ -90,9 +99,8 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: StrPath, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
-    path = Path(path)
+def _stage_file(path: Path, data: bytes) -> str:
+    """``data`` in a complete temporary file beside ``path`` (missing folders made); returns its name."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -101,6 +109,17 @@ def atomic_write_bytes(path: StrPath, data: bytes) -> Path:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are meant to be shared
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return tmp
+
+
+def atomic_write_bytes(path: StrPath, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    tmp = _stage_file(path, data)
+    try:
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -157,14 +176,18 @@ def atomic_write_json(path: StrPath, obj: object) -> Path:
     return atomic_write_text(path, strict_json_text(obj))
 
 
-def atomic_save_figure(fig: Any, path: StrPath, **kwargs: Any) -> Path:
-    """Save a matplotlib figure atomically (format from the suffix)."""
+def figure_bytes(fig: Any, path: StrPath, **kwargs: Any) -> bytes:
+    """A matplotlib figure rendered in memory in the format of ``path``'s suffix (PNG without one)."""
     import io as _io
 
-    path = Path(path)
     buf = _io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", **kwargs)
-    return atomic_write_bytes(path, buf.getvalue())
+    fig.savefig(buf, format=Path(path).suffix.lstrip(".").lower() or "png", **kwargs)
+    return buf.getvalue()
+
+
+def atomic_save_figure(fig: Any, path: StrPath, **kwargs: Any) -> Path:
+    """Save a matplotlib figure atomically (format from the suffix)."""
+    return atomic_write_bytes(path, figure_bytes(fig, path, **kwargs))
 
 
 # --------------------------------------------------------------------------- output folders
@@ -178,44 +201,163 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _probe_file(folder: Path) -> bool:
+    """A temporary file can be made (then removed) in the existing ``folder``: the atomic writer's first step."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_PROBE_PREFIX, suffix=".tmp", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(tmp)
+    return True
+
+
 def _writable_dir(folder: Path) -> bool:
-    return os.access(folder, os.W_OK | os.X_OK)
+    """Files can be written into the existing folder ``folder``.
+
+    The permission bits (``os.access``) say no for an ordinary user's read-only folder; a folder whose
+    file system refuses new files whatever the bits say (``/proc``, ``/sys``, a read-only mount, and
+    every folder root may "write") is found by making, then removing, a temporary file in it."""
+    return os.access(folder, os.W_OK | os.X_OK) and _probe_file(folder)
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name the file system of the existing ``folder`` takes [characters]."""
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return 255
+
+
+#: the characters the atomic writer's temporary file adds to a file's name (``.NAME.XXXXXXXX.tmp``)
+_TEMP_NAME_EXTRA = 14
+
+
+def _first_existing(path: Path) -> Path:
+    """``path`` itself or its nearest ancestor that exists."""
+    while not (path.exists() or path.is_symlink()) and path != path.parent:
+        path = path.parent
+    return path
 
 
 def _check_creatable(path: Path, what: str) -> None:
-    """``path`` does not exist: its first existing ancestor must be a writable folder."""
-    parent = path.parent
-    while not parent.exists():
-        if parent == parent.parent:
-            break
-        parent = parent.parent
+    """``path`` does not exist: its first existing ancestor must be a writable folder, and every
+    missing name must fit its file system."""
+    parent = _first_existing(path.parent)
     if not parent.is_dir():
         raise OutputError(f"{what} {path}: cannot be created, {parent} is a file, not a folder")
     if not _writable_dir(parent):
         raise OutputError(f"{what} {path}: cannot be created, folder {parent} is not writable")
+    longest = _name_max(parent)
+    for name in path.relative_to(parent).parts:
+        if len(name.encode()) > longest:
+            raise OutputError(f"{what} {path}: the name '{name[:40]}...' has {len(name.encode())} bytes, more "
+                              f"than the {longest} a file name may have here")
 
 
-def check_output_file(path: StrPath | None, flag: str = "--out") -> Path:
+def _check_path_text(path: StrPath | None, flag: str, what: str) -> Path:
+    """The path of an output flag, refused when it is empty or holds a NUL character."""
+    if path is None or str(path).strip() == "":
+        raise OutputError(f"{flag} is empty; give a {what} name")
+    if "\x00" in str(path):
+        raise OutputError(f"{flag} {str(path)!r}: a path may not hold a NUL character")
+    return Path(path)
+
+
+def check_output_file(path: StrPath | None, flag: str = "--out", suffixes: Collection[str] | None = None) -> Path:
     """Check, without writing anything, that a single output file can be written at ``path``.
 
-    Refuses ``''``, an existing folder, and a path whose folder cannot be created or written;
-    missing folders are created when the file is written. Returns the path.
+    This is the one check of every flag that names an output file (``--write``, ``--osim``,
+    ``--figure``, ``--html``, a file ``--out``), made before any work. Refused, with one line
+    naming the path and what is wrong: ``''`` or a NUL character; a path that names a folder
+    (an existing one, or text ending in ``/``); a folder part that is a file; a folder that
+    exists and cannot be written (permission bits, or a file system that takes no new files:
+    a temporary file is made and removed to find out) or cannot be created (its first
+    existing ancestor likewise); a name longer than the file system allows; an existing file
+    that is not writable; and, with ``suffixes`` (e.g. ``{"png", "svg"}``), a suffix not in it.
+    Missing folders are created when the file is written. Returns the path.
     """
-    if path is None or str(path).strip() == "":
-        raise OutputError(f"{flag} is empty; give a file name")
-    p = Path(path)
-    if p.is_dir():
+    p = _check_path_text(path, flag, "file")
+    text = str(path)
+    if p.is_dir() or p.name in ("", ".", ".."):
         raise OutputError(f"{flag} {p}: is a folder; give a file name")
+    if text.endswith(("/", os.sep)):
+        raise OutputError(f"{flag} {text}: ends in '{text[-1]}', so it names a folder; give a file name")
+    if suffixes is not None:
+        suffix = p.suffix.lstrip(".").lower()
+        if suffix not in suffixes:
+            raise OutputError(f"{flag} {p}: '{p.suffix or 'no suffix'}' is not a format it writes; give a file "
+                              f"ending in {', '.join('.' + s for s in sorted(suffixes))}")
     if p.parent.exists():
         if not p.parent.is_dir():
             raise OutputError(f"{flag} {p}: {p.parent} is a file, not a folder")
         if not _writable_dir(p.parent):
             raise OutputError(f"{flag} {p}: folder {p.parent} is not writable")
+        if len(p.name.encode()) + _TEMP_NAME_EXTRA > _name_max(p.parent):
+            raise OutputError(f"{flag} {p}: the file name has {len(p.name.encode())} bytes, more than the "
+                              f"{_name_max(p.parent) - _TEMP_NAME_EXTRA} kneeopt can write here")
         if p.exists() and not os.access(p, os.W_OK):
             raise OutputError(f"{flag} {p}: the file exists and is not writable")
     else:
         _check_creatable(p.parent, f"{flag} folder")
+        if len(p.name.encode()) + _TEMP_NAME_EXTRA > _name_max(_first_existing(p.parent)):
+            raise OutputError(f"{flag} {p}: the file name has {len(p.name.encode())} bytes, more than kneeopt can "
+                              f"write here")
     return p
+
+
+#: one output of a command for :func:`check_output_files`: ``(path, flag)`` or ``(path, flag, suffixes)``
+OutputSpec: TypeAlias = "tuple[StrPath | None, str] | tuple[StrPath | None, str, Collection[str] | None]"
+
+
+def check_output_files(*outputs: OutputSpec, inputs: Sequence[tuple[StrPath | None, str]] = ()) -> list[Path | None]:
+    """:func:`check_output_file` for every output of one command (a path ``None``: the flag was not
+    given), all before the command writes its first; two flags naming the same file, and an output
+    that is one of the command's ``inputs`` (``(path, what)``), are refused.
+    Returns the paths (``None`` kept)."""
+    checked: list[Path | None] = []
+    seen: dict[str, str] = {os.path.realpath(p): f"input {what}" for p, what in inputs
+                            if p is not None and str(p).strip() and "\x00" not in str(p)}
+    for path, flag, *rest in outputs:
+        if path is None:
+            checked.append(None)
+            continue
+        p = check_output_file(path, flag, rest[0] if rest else None)
+        key = os.path.realpath(p)
+        if key in seen:
+            raise OutputError(f"{flag} {p}: is also the {seen[key]} file; give each output a name of its own")
+        seen[key] = flag
+        checked.append(p)
+    return checked
+
+
+def write_output_files(files: Sequence[tuple[Path, bytes | str, str]]) -> list[Path]:
+    """Write the output files ``(path, content, flag)`` of one command, each atomically, as one step.
+
+    Every file's content goes first to a temporary file in its own folder; only when all of them
+    are written are they renamed onto their paths. A failure to write any (a full disk, a folder
+    removed since the check) removes the temporary files and leaves every path as it was, and is
+    one :class:`OutputError` naming the path and the reason. (Only a failure of the renames
+    themselves, after every byte is on disk, could leave some files new and some old.)
+    """
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, content, flag in files:
+            data = content.encode("utf-8") if isinstance(content, str) else content
+            try:
+                staged.append((_stage_file(path, data), path))
+            except OSError as exc:
+                raise OutputError(f"{flag} {path}: cannot write the file ({exc.strerror or exc})") from None
+        for tmp, path in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        for tmp, _ in staged:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
+    return [path for path, _, _ in files]
 
 
 def _safe_relative(rel: object) -> str | None:
@@ -325,7 +467,7 @@ class OutputFolder:
                  argv: Sequence[str] | None = None, warn: Callable[[str], object] | None = None):
         if path is None or str(path).strip() == "":
             raise OutputError(f"{flag} is empty; give a folder name (use '{flag} .' for the working folder)")
-        self.path = Path(path)
+        self.path = _check_path_text(path, flag, "folder")
         self.command = command
         self.overwrite = overwrite
         self.flag = flag
@@ -360,7 +502,7 @@ class OutputFolder:
 
     @staticmethod
     def _ours(entry: Path) -> bool:
-        if entry.name.startswith(_STAGING_PREFIX):
+        if entry.name.startswith((_STAGING_PREFIX, _PROBE_PREFIX)):
             return True
         if entry.name == TASK_STORE and (entry / TASK_STORE_MARK).is_file():
             return True

@@ -47,16 +47,19 @@ def register(sub: SubParsers) -> None:
 
 
 def run_import(args: argparse.Namespace) -> int:
-    from ..files import atomic_write_text, check_output_file
+    from ..files import check_output_files, write_output_files
     from ..model import parse_mechanism
     from ..osim.read import custom_joint_names, read_custom_joint, urdf_from_custom_joint
     from ..units import display_unit, to_display
 
+    out = check_output_files((args.out, "--out"), inputs=[(args.osim, "OpenSim model")])[0]
     if args.joint is None:
+        if out is not None:
+            raise DataError(f"--out {out}: give --joint NAME, the CustomJoint to write (without it the joints are "
+                            f"only listed)")
         names = custom_joint_names(args.osim)
         print(f"{args.osim}: {len(names)} CustomJoint(s): {', '.join(names) or 'none'}")
         return 0
-    out = check_output_file(args.out) if args.out else None
     cj = read_custom_joint(args.osim, args.joint)
     name = args.name or f"{Path(args.osim).stem}_{cj.name}"
     text = urdf_from_custom_joint(cj, name, comment=f"kneeopt import-osim: CustomJoint '{cj.name}' of "
@@ -70,25 +73,28 @@ def run_import(args: argparse.Namespace) -> int:
     print(f"{args.osim}: {cj.name} ({cj.parent.body} -> {cj.child.body}): {ranges}; axes: {axes}; "
           f"{len(mech.closures)} coupling closure(s)")
     if out is not None:
-        atomic_write_text(out, text)
+        write_output_files([(out, text, "--out")])
         print(f"wrote {out}")
     return 0
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from ..files import atomic_write_text, check_output_file
+    from ..files import check_output_files, write_output_files
     from ..kinematics.drivers import make_driver
     from ..model import load_mechanism
     from ..osim.write import mechanism_model, spline_model
     from ..units import display_unit, from_display, to_display
+    from ..viz.figures import FIGURE_SUFFIXES
 
-    out = check_output_file(args.osim, "--osim")
-    if args.figure:
-        check_output_file(args.figure, "--figure")
+    out, figure = check_output_files((args.osim, "--osim"), (args.figure, "--figure", FIGURE_SUFFIXES),
+                                     inputs=[(args.mechanism, "mechanism")])
+    assert out is not None  # --osim is required
+    if args.exact and figure is not None:
+        raise DataError("--figure draws the splines of a spline export; --exact writes no splines")
     mech = load_mechanism(args.mechanism)
     if args.exact:
         text = mechanism_model(mech)
-        atomic_write_text(out, text)
+        write_output_files([(out, text, "--osim")])
         print(f"{mech.name}: the mechanism itself as an OpenSim model ({len(mech.joints)} joint(s), "
               f"{len(mech.closures)} constraint(s), {len(mech.points)} marker(s)); wrote {out}")
         return 0
@@ -115,15 +121,18 @@ def run_export(args: argparse.Namespace) -> int:
     with tqdm(total=args.knots + (args.knots - 1) * between, unit="pose", desc="export", file=sys.stderr,
               disable=None) as bar:
         e = spline_model(mech, driver, np.linspace(start, stop, args.knots), between=between, progress=bar.update)
-    atomic_write_text(out, e.text)
-    if args.figure:
+    files: list[tuple[Path, bytes | str, str]] = [(out, e.text, "--osim")]
+    if figure is not None:  # drawn before either file is written
+        from ..viz.figures import rendered
         from ..viz.osim_figures import plot_spline_export
 
-        plot_spline_export(e, args.figure, title=f"{mech.name} as an OpenSim CustomJoint")
+        fig = plot_spline_export(e, None, title=f"{mech.name} as an OpenSim CustomJoint")
+        files.append((figure, rendered(fig, figure), "--figure"))
+    write_output_files(files)
     u = display_unit(e.unit)
     skipped = f"; points not on the two bones left out: {', '.join(e.skipped_points)}" if e.skipped_points else ""
     print(f"{mech.name}: CustomJoint of six SimmSplines of {driver} through {len(e.knots)} knots from "
           f"{to_display(start, e.unit):.6g} to {to_display(stop, e.unit):.6g} {u}; largest closure residual "
           f"{e.residual * 1e3:.2e} mm; spline error between the knots {e.error_mm:.3g} mm, {e.error_deg:.3g} deg"
-          f"{skipped}; wrote {out}")
+          f"{skipped}; wrote {out}" + (f" and {figure}" if figure is not None else ""))
     return 0

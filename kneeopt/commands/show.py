@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import SubParsers
@@ -53,13 +54,12 @@ def run(args: argparse.Namespace) -> int:
     from ..viz.viewer import Style, Viewer
 
     if args.html is not None:
-        from ..files import check_output_file
+        from ..files import check_output_files
 
-        check_output_file(args.html, "--html")
+        check_output_files((args.html, "--html"), inputs=[(args.urdf, "mechanism or run folder"),
+                                                          (args.motion, "--motion"), (args.target, "--target")])
     if args.fps is not None and not (args.fps > 0 and args.fps < float("inf")):
         raise DataError(f"--fps must be a positive finite number of frames per second, got {args.fps:g}")
-    from pathlib import Path
-
     if Path(args.urdf).is_dir():
         return _show_markers_run(args)
     if args.every != 1:
@@ -115,7 +115,9 @@ def _output(viewer: Viewer, args: argparse.Namespace) -> int:
     for note in viewer.notes:
         print(note)
     if args.html is not None:
-        path = viewer.save_html(args.html)
+        from ..files import write_output_files
+
+        path = write_output_files([(Path(args.html), viewer.static_html(), "--html")])[0]
         print(f"wrote {path}")
         return 0
     url = viewer.serve(zmq_url=args.zmq_url, host=args.host)

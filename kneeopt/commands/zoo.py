@@ -45,14 +45,14 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import DataError
 
     if args.compare:
-        if args.name or args.write:
+        if args.name or args.write is not None:
             raise DataError("--compare compares every model: give no NAME and no --write")
         if not args.out:
             raise DataError("--compare needs --out DIR")
         return _compare(args)
-    if args.out:
+    if args.out is not None:
         raise DataError("--out is for --compare")
-    if args.write and not args.name:
+    if args.write is not None and not args.name:
         raise DataError("--write needs the NAME of a zoo model")
     if args.name:
         return _one(args)
@@ -84,19 +84,19 @@ def _list() -> int:
 
 
 def _one(args: argparse.Namespace) -> int:
-    from ..files import atomic_write_text, check_output_file, read_text
+    from ..files import check_output_file, read_text, write_output_files
     from ..zoo import zoo_model
 
+    out = check_output_file(args.write, "--write") if args.write is not None else None
     m = zoo_model(args.name)
-    if not args.write:
+    if out is None:
         s = m.summary()
         print(f"{m.name}: {m.title}\n  {m.citation}\n  file: {m.urdf}\n  data: {', '.join(p.name for p in m.data)}\n"
               f"  {s.dof} DoF, {s.closures} closures ({s.equations} equations), driver {m.driver} "
               f"{m.driver_range_deg[0]:g}..{m.driver_range_deg[1]:g} deg"
               f"{'' if m.assembles else ' (does not assemble)'}\n  {m.notes}")
         return 0
-    out = check_output_file(args.write, "--write")
-    atomic_write_text(out, read_text(m.urdf, "mechanism file"))
+    write_output_files([(out, read_text(m.urdf, "mechanism file"), "--write")])
     print(f"wrote {out}")
     return 0
 

@@ -55,15 +55,29 @@ def axes_3d(fig: Figure, nrows: int, ncols: int, index: int) -> Axes3D:
     return ax
 
 
+#: the file formats (suffixes) kneeopt's figures are written in; a figure path without a suffix is a PNG
+FIGURE_SUFFIXES = frozenset({"png", "svg", "pdf"})
+
+
+def _save_options(dpi: int, tight: bool) -> dict[str, object]:
+    return {"dpi": dpi, "bbox_inches": "tight"} if tight else {"dpi": dpi}
+
+
 def save(fig: Figure, path: StrPath, *, dpi: int = 150, tight: bool = True) -> Path:
     """Write ``fig`` to ``path`` atomically (PNG or SVG by suffix); returns the path.
 
     ``tight`` crops the page to what is drawn (otherwise the figure's own size)."""
     from ..files import atomic_save_figure
 
-    if tight:
-        return atomic_save_figure(fig, path, dpi=dpi, bbox_inches="tight")
-    return atomic_save_figure(fig, path, dpi=dpi)
+    return atomic_save_figure(fig, path, **_save_options(dpi, tight))
+
+
+def rendered(fig: Figure, path: StrPath, *, dpi: int = 150, tight: bool = True) -> bytes:
+    """The bytes :func:`save` would write to ``path``, rendered in memory (nothing written): a command
+    with several outputs renders its figure before it writes its first file."""
+    from ..files import figure_bytes
+
+    return figure_bytes(fig, path, **_save_options(dpi, tight))
 
 
 #: Grood-Suntay components shown against flexion: (name, column of ``Motion.grood_suntay``, unit, its name)
