@@ -36,6 +36,7 @@ import json
 import math
 import os
 import shutil
+import stat
 import sys
 import tempfile
 from collections.abc import Callable, Collection, Iterable, Sequence
@@ -233,26 +234,44 @@ def _name_max(folder: Path) -> int:
 _TEMP_NAME_EXTRA = 14
 
 
+def _kind(path: Path) -> str:
+    """What is at ``path``: 'folder', 'file', 'other' (a device, a pipe, a socket, a broken symbolic link)
+    or 'missing' (also when the path cannot be looked at: a name too long, a folder that may not be searched)."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return "other" if os.path.islink(path) else "missing"
+    if stat.S_ISDIR(mode):
+        return "folder"
+    return "file" if stat.S_ISREG(mode) else "other"
+
+
 def _first_existing(path: Path) -> Path:
     """``path`` itself or its nearest ancestor that exists."""
-    while not (path.exists() or path.is_symlink()) and path != path.parent:
+    while _kind(path) == "missing" and path != path.parent:
         path = path.parent
     return path
+
+
+def _check_name_fits(name: str, folder: Path, what: str, path: Path, extra: int = 0) -> None:
+    """``name`` (plus ``extra`` characters of a temporary file's name) fits the file system of ``folder``."""
+    longest = _name_max(folder) - extra
+    size = len(name.encode("utf-8", "surrogateescape"))
+    if size > longest:
+        raise OutputError(f"{what} {path}: the name '{name[:40]}...' has {size} bytes, more than the {longest} "
+                          f"a name may have here")
 
 
 def _check_creatable(path: Path, what: str) -> None:
     """``path`` does not exist: its first existing ancestor must be a writable folder, and every
     missing name must fit its file system."""
     parent = _first_existing(path.parent)
-    if not parent.is_dir():
+    if _kind(parent) != "folder":
         raise OutputError(f"{what} {path}: cannot be created, {parent} is a file, not a folder")
     if not _writable_dir(parent):
         raise OutputError(f"{what} {path}: cannot be created, folder {parent} is not writable")
-    longest = _name_max(parent)
     for name in path.relative_to(parent).parts:
-        if len(name.encode()) > longest:
-            raise OutputError(f"{what} {path}: the name '{name[:40]}...' has {len(name.encode())} bytes, more "
-                              f"than the {longest} a file name may have here")
+        _check_name_fits(name, parent, what, path)
 
 
 def _check_path_text(path: StrPath | None, flag: str, what: str) -> Path:
@@ -264,45 +283,52 @@ def _check_path_text(path: StrPath | None, flag: str, what: str) -> Path:
     return Path(path)
 
 
+def _check_target(p: Path, text: str, flag: str, suffixes: Collection[str] | None) -> str:
+    """What is at an output file's own path, refused unless nothing or a writable regular file; returns its kind."""
+    kind = _kind(p)
+    if kind == "folder" or p.name in ("", ".", ".."):
+        raise OutputError(f"{flag} {p}: is a folder; give a file name")
+    if text.endswith(("/", os.sep)):
+        raise OutputError(f"{flag} {text}: ends in '{text[-1]}', so it names a folder; give a file name")
+    if suffixes is not None and p.suffix.lstrip(".").lower() not in suffixes:
+        raise OutputError(f"{flag} {p}: '{p.suffix or 'no suffix'}' is not a format it writes; give a file "
+                          f"ending in {', '.join('.' + s for s in sorted(suffixes))}")
+    if kind == "other":
+        raise OutputError(f"{flag} {p}: exists and is not a regular file (a device, a pipe, a socket or a broken "
+                          f"link); give a file name")
+    if kind == "file" and not os.access(p, os.W_OK):
+        raise OutputError(f"{flag} {p}: the file exists and is not writable")
+    return kind
+
+
 def check_output_file(path: StrPath | None, flag: str = "--out", suffixes: Collection[str] | None = None) -> Path:
     """Check, without writing anything, that a single output file can be written at ``path``.
 
     This is the one check of every flag that names an output file (``--write``, ``--osim``,
     ``--figure``, ``--html``, a file ``--out``), made before any work. Refused, with one line
     naming the path and what is wrong: ``''`` or a NUL character; a path that names a folder
-    (an existing one, or text ending in ``/``); a folder part that is a file; a folder that
-    exists and cannot be written (permission bits, or a file system that takes no new files:
-    a temporary file is made and removed to find out) or cannot be created (its first
-    existing ancestor likewise); a name longer than the file system allows; an existing file
-    that is not writable; and, with ``suffixes`` (e.g. ``{"png", "svg"}``), a suffix not in it.
-    Missing folders are created when the file is written. Returns the path.
+    (an existing one, or text ending in ``/``); with ``suffixes`` (e.g. ``{"png", "svg"}``), a
+    suffix not in it; an existing file that is not writable or not a regular file (a device
+    such as ``/dev/null``, a pipe); a folder part that is a file; a folder that exists and cannot
+    be written (permission bits, or a file system that takes no new files: a temporary file is
+    made and removed to find out) or cannot be created (its first existing ancestor likewise);
+    a name longer than the file system allows. Missing folders are created when the file is
+    written. Returns the path.
     """
     p = _check_path_text(path, flag, "file")
-    text = str(path)
-    if p.is_dir() or p.name in ("", ".", ".."):
-        raise OutputError(f"{flag} {p}: is a folder; give a file name")
-    if text.endswith(("/", os.sep)):
-        raise OutputError(f"{flag} {text}: ends in '{text[-1]}', so it names a folder; give a file name")
-    if suffixes is not None:
-        suffix = p.suffix.lstrip(".").lower()
-        if suffix not in suffixes:
-            raise OutputError(f"{flag} {p}: '{p.suffix or 'no suffix'}' is not a format it writes; give a file "
-                              f"ending in {', '.join('.' + s for s in sorted(suffixes))}")
-    if p.parent.exists():
-        if not p.parent.is_dir():
-            raise OutputError(f"{flag} {p}: {p.parent} is a file, not a folder")
-        if not _writable_dir(p.parent):
-            raise OutputError(f"{flag} {p}: folder {p.parent} is not writable")
-        if len(p.name.encode()) + _TEMP_NAME_EXTRA > _name_max(p.parent):
-            raise OutputError(f"{flag} {p}: the file name has {len(p.name.encode())} bytes, more than the "
-                              f"{_name_max(p.parent) - _TEMP_NAME_EXTRA} kneeopt can write here")
-        if p.exists() and not os.access(p, os.W_OK):
-            raise OutputError(f"{flag} {p}: the file exists and is not writable")
+    _check_target(p, str(path), flag, suffixes)
+    folder = p.parent
+    kind = _kind(folder)
+    if kind == "missing":
+        _check_creatable(folder, f"{flag} folder")
+        base = _first_existing(folder)
+    elif kind != "folder":
+        raise OutputError(f"{flag} {p}: {folder} is a file, not a folder")
+    elif not _writable_dir(folder):
+        raise OutputError(f"{flag} {p}: folder {folder} is not writable")
     else:
-        _check_creatable(p.parent, f"{flag} folder")
-        if len(p.name.encode()) + _TEMP_NAME_EXTRA > _name_max(_first_existing(p.parent)):
-            raise OutputError(f"{flag} {p}: the file name has {len(p.name.encode())} bytes, more than kneeopt can "
-                              f"write here")
+        base = folder
+    _check_name_fits(p.name, base, flag, p, extra=_TEMP_NAME_EXTRA)
     return p
 
 
@@ -483,8 +509,9 @@ class OutputFolder:
     def check(self) -> None:
         """Refuse (:class:`OutputError`, one line naming the folder) a folder this run cannot write."""
         p, flag = self.path, self.flag
-        if p.exists() or p.is_symlink():
-            if not p.is_dir():
+        kind = _kind(p)
+        if kind != "missing":
+            if kind != "folder":
                 raise OutputError(f"{flag} {p}: is a file, not a folder")
             if not _writable_dir(p):
                 raise OutputError(f"{flag} {p}: folder is not writable")

@@ -295,7 +295,9 @@ def walker1988_curve(path: Path) -> ComparisonCurve:
     from .io.tables import numeric_column, read_table
 
     header, rows = read_table(path, "Walker 1988 table")
-    col = {c: numeric_column(path, header, rows, c, "Walker 1988 table") for c in header}
+    needed = ("flexion_deg", "varus_adduction_deg", "internal_rotation_deg",
+              "anterior_translation_mm_femur_rel_tibia", "superior_translation_mm_femur_rel_tibia")
+    col = {c: numeric_column(path, header, rows, c, "Walker 1988 table") for c in needed}
     flex = col["flexion_deg"]
     vals = {"beta_deg": col["varus_adduction_deg"], "gamma_deg": col["internal_rotation_deg"],
             "px_mm": col["anterior_translation_mm_femur_rel_tibia"],

@@ -64,7 +64,7 @@ def run_import(args: argparse.Namespace) -> int:
     name = args.name or f"{Path(args.osim).stem}_{cj.name}"
     text = urdf_from_custom_joint(cj, name, comment=f"kneeopt import-osim: CustomJoint '{cj.name}' of "
                                   f"{Path(args.osim).name}")
-    mech = parse_mechanism(text, str(out or args.osim))
+    mech = parse_mechanism(text, f"{args.osim} (CustomJoint '{cj.name}' as a mechanism)")
     axes = ", ".join(f"{a.name} {a.function}" for a in cj.axes if not a.is_zero)
     ranges = "; ".join(
         f"{c.name} [{to_display(c.range[0], 'rad' if c.rotational else 'm'):.6g}, "

@@ -62,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
         raise DataError(f"--fps must be a positive finite number of frames per second, got {args.fps:g}")
     if Path(args.urdf).is_dir():
         return _show_markers_run(args)
+    if not Path(args.urdf).exists():
+        raise DataError(f"{args.urdf}: not found; give a mechanism file or the output folder of a 'markers' run")
     if args.every != 1:
         raise DataError("--every is for the output folder of a 'markers' run")
     mech = load_mechanism(args.urdf)

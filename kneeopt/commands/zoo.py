@@ -119,6 +119,9 @@ def _compare(args: argparse.Namespace) -> int:
         if not given and not path.is_file():
             raise DataError(f"{path}: not found: the comparison draws the shared real data; set KNEEOPT_SHARED_DATA to "
                             f"its folder or give {flag} FILE")
+        if given and not path.is_file():  # refused before the sweeps, not after them
+            raise DataError(f"{flag} {path}: {'is a folder' if path.is_dir() else 'not found'}; give the file")
+    references = [walker1988_curve(walker), mri_curve(mri)]  # read before the sweeps: a damaged file stops no work
     models = catalogue()
     curves, residuals, skipped, figures = [], {}, {}, {}
     for m in tqdm(list(models.values()), desc="zoo sweeps", unit="model", file=sys.stderr, disable=None):
@@ -130,7 +133,6 @@ def _compare(args: argparse.Namespace) -> int:
         residuals[m.name] = res * 1e3
         figures[m.name] = plot_grood_suntay({m.name: motion}, title=f"{m.name} ({m.citation}): passive motion "
                                             f"along {m.driver}, largest closure residual {res * 1e3:.1e} mm")
-    references = [walker1988_curve(walker), mri_curve(mri)]
     fig = plot_zoo_comparison(curves + references)
     with folder as stage:
         atomic_write_text(Path(stage) / "compare.csv", comparison_csv_text(curves + references))

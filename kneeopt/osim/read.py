@@ -244,7 +244,11 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
     """
     x = _Xml(path)
     joints = list(x.model.iterfind("JointSet/objects/*"))
-    el = next((j for j in joints if j.get("name") == joint), None)
+    named = [j for j in joints if j.get("name") == joint]
+    if len(named) > 1:
+        x.fail(f"{len(named)} joints are named '{joint}' (lines {', '.join(str(j.sourceline) for j in named)}); "
+               f"a joint's name must be its own", named[1])
+    el = named[0] if named else None
     if el is None:
         custom = [j.get("name") for j in joints if j.tag == "CustomJoint"]
         raise ModelError(f"no joint '{joint}'; CustomJoints: {', '.join(custom) or 'none'}", source=x.source,
@@ -259,7 +263,10 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
     coord_names = [c.get("name") for c in el.iterfind("coordinates/Coordinate")]
     axes = []
     for axis_name in ROTATIONS + TRANSLATIONS:
-        ae = next((a for a in st.iterfind("TransformAxis") if a.get("name") == axis_name), None)
+        same = [a for a in st.iterfind("TransformAxis") if a.get("name") == axis_name]
+        if len(same) > 1:
+            x.fail(f"{len(same)} <TransformAxis name='{axis_name}'>; each of the six axes is given once", st)
+        ae = same[0] if same else None
         if ae is None:
             x.fail(f"missing <TransformAxis name='{axis_name}'>", st)
         v = np.array(x.floats(ae, "axis", 3))
@@ -271,7 +278,8 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
                    "coordinate are read", ae)
         for c in coords:
             if c not in coord_names:
-                x.fail(f"coordinate '{c}' is not a coordinate of the joint; coordinates: {', '.join(coord_names)}", ae)
+                x.fail(f"coordinate '{c}' is not a coordinate of the joint; coordinates: {', '.join(coord_names) or 'none'}",
+                       ae)
         fn, values = _function(x, ae)
         if fn != "constant" and not coords:
             x.fail(f"a {fn} function needs a coordinate", ae)
@@ -288,6 +296,12 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
         rng = x.floats(ce, "range", 2) if ce.find("range") is not None else (-math.pi, math.pi)
         default = x.floats(ce, "default_value", 1)[0] if ce.find("default_value") is not None else 0.0
         rotational = any(a.coordinate == name for a in axes[:3])
+        if coord_names.count(name) > 1:
+            x.fail(f"{coord_names.count(name)} coordinates are named '{name}'", ce)
+        if not rng[0] <= rng[1]:
+            x.fail(f"<range>{rng[0]:g} {rng[1]:g}</range>: the lower end is above the upper", ce)
+        if rotational and not all(math.isfinite(math.degrees(v)) for v in rng):
+            x.fail(f"<range>{rng[0]:g} {rng[1]:g}</range>: not a finite angle in degrees", ce)
         coordinates.append(Coordinate(name, (rng[0], rng[1]), default, rotational))
     return CustomJoint(joint, x.source, parent, child, tuple(coordinates), tuple(axes))
 

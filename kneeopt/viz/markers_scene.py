@@ -149,8 +149,11 @@ def read_markers_run(folder: StrPath) -> MarkersRun:
                         f"({len(head) - 2} coordinates, the leg has {len(expected) - 2})")
     if not rows:
         raise DataError(f"{cpath}: no solved frame to show")
+    for i, r in enumerate(rows):
+        if len(r) != len(head):
+            raise DataError(f"{cpath}: line {i + 2}: {len(r)} cells, expected {len(head)}")
     data = np.array([[_number(cpath, i + 2, head[k], c) for k, c in enumerate(r)] for i, r in enumerate(rows)])
-    if data.shape[1] != len(head) or not np.isfinite(data).all():
+    if not np.isfinite(data).all():
         raise DataError(f"{cpath}: every row needs {len(head)} numbers")
     frames = data[:, 0].astype(int)
     mpath = base / "markers.csv"
