@@ -17,7 +17,6 @@ from kneeopt.cli import build_parser, main
 from kneeopt.errors import OutputError
 from kneeopt.files import OutputFolder, check_output_file, check_output_files, write_output_files
 
-ROOT_USER = hasattr(os, "geteuid") and os.geteuid() == 0
 SPH = ROOT / "urdf" / "ciszkiewicz2014_spherical.urdf"
 REF = ROOT / "data" / "ciszkiewicz2014_reference20.csv"
 EST20 = ROOT / "problems" / "ciszkiewicz2014_estimate20.toml"
@@ -68,7 +67,7 @@ def test_refused_with_one_message_naming_the_path(name, tmp_path):
     assert message.format(t=tmp_path) in text
     assert "\n" not in text
     if target.strip() and "\x00" not in target:
-        assert text.startswith(f"--x {Path(target)}") or text.startswith(f"--x folder ") or \
+        assert text.startswith(f"--x {Path(target)}") or text.startswith("--x folder ") or \
             text.startswith(f"--x {target}")
     assert listing(tmp_path) == before  # nothing made, not even a folder
 
@@ -120,7 +119,17 @@ def test_writable_is_found_out_by_making_a_file(tmp_path, monkeypatch):
 # --------------------------------------------------------------------------- a user without write permission
 
 
-@pytest.mark.skipif(ROOT_USER, reason="as root, a folder without write permission can still be written")
+def _chmod_stops_writes(folder: Path) -> bool:
+    """Whether a folder of mode 0o500 refuses a new file to this process (not to root, unless it runs without
+    the capability to override permissions, e.g. under ``setpriv --inh-caps=-all --bounding-set=-all``)."""
+    try:
+        (folder / "probe").write_text("")
+    except PermissionError:
+        return True
+    (folder / "probe").unlink()
+    return False
+
+
 def test_read_only_folder_and_file_as_a_normal_user(tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()
@@ -129,6 +138,8 @@ def test_read_only_folder_and_file_as_a_normal_user(tmp_path):
     (tmp_path / "locked.osim").chmod(0o444)
     ro.chmod(0o500)
     try:
+        if not _chmod_stops_writes(ro):
+            pytest.skip("this process may write a folder without write permission (root): chmod stops nothing")
         with pytest.raises(OutputError, match=f"folder {ro} is not writable"):
             check_output_file(ro / "k.osim", "--osim")
         with pytest.raises(OutputError, match=f"cannot be created, folder {ro} is not writable"):
