@@ -344,10 +344,12 @@ case("show_html_proc", "show", "--html", "/proc is not writable", absent=(f"{PRO
 case("show_html_sys", "show", "--html", "/sys is not writable", absent=(f"{SYS}.html",))(
     lambda t, s: show(SPH_URDF, f"{SYS}.html"))
 case("show_html_a_folder", "show", "--html", "is a folder")(lambda t, s: show(SPH_URDF, str(t)))
-case("show_html_is_the_mechanism", "show", "--html", "is also the input mechanism or run folder file")(
+case("show_html_is_the_mechanism", "show", "--html", "is also the input mechanism file")(
     lambda t, s: show(s["sph_copy"], str(s["sph_copy"])))
 case("show_html_is_the_motion", "show", "--html", "is also the input --motion file")(
     lambda t, s: ["show", str(SPH_URDF), "--motion", str(s["motion_copy"]), "--html", str(s["motion_copy"])])
+case("show_html_is_a_file_of_the_run", "show", "--html", "is also the input run folder's leg.urdf file")(
+    lambda t, s: show(s["run"], str(s["run"] / "leg.urdf")))
 case("show_missing_mechanism", "show", "missing.urdf", absent=("k.html",))(
     lambda t, s: show(t / "missing.urdf", str(t / "k.html")))
 case("show_missing_run_folder", "show", "run/: not found", absent=("k.html",))(
@@ -471,7 +473,7 @@ def _digests(paths: list[Path]) -> dict[Path, bytes]:
 
 @pytest.mark.parametrize("c", CASES, ids=[c.cid for c in CASES])
 def test_corpus_case(c: Case, shared, tmp_path, capsys):
-    inputs = _digests([p for p in shared.values() if p.is_file()])
+    inputs = _digests([q for p in shared.values() for q in ([p] if p.is_file() else sorted(p.rglob("*")))])
     argv = c.build(tmp_path, shared)
     capsys.readouterr()
     old = signal.signal(signal.SIGALRM, _alarm)

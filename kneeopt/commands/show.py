@@ -56,8 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if args.html is not None:
         from ..files import check_output_files
 
-        check_output_files((args.html, "--html"), inputs=[(args.urdf, "mechanism or run folder"),
-                                                          (args.motion, "--motion"), (args.target, "--target")])
+        check_output_files((args.html, "--html"), inputs=_inputs(args))
     if args.fps is not None and not (args.fps > 0 and args.fps < float("inf")):
         raise DataError(f"--fps must be a positive finite number of frames per second, got {args.fps:g}")
     if Path(args.urdf).is_dir():
@@ -88,6 +87,17 @@ def run(args: argparse.Namespace) -> int:
               f"({', '.join(f'{v * 1e3:.3f}' for v in c.point)}) mm in the {mech.fixed_link} frame, "
               f"g = {c.g * 1e3:.3g} mm (seed 000 Eq. 2.20)")
     return _output(viewer, args)
+
+
+#: the files of a 'markers' run that ``kneeopt show`` reads (none may be replaced by ``--html``)
+RUN_FILES = ("result.json", "leg.urdf", "configurations.csv", "markers.csv", "kneeopt-manifest.json")
+
+
+def _inputs(args: argparse.Namespace) -> list[tuple[str | None, str]]:
+    """The files ``kneeopt show`` reads, as ``(path, what)``: its ``--html`` may be none of them."""
+    if Path(args.urdf).is_dir():
+        return [(str(Path(args.urdf) / name), f"run folder's {name}") for name in RUN_FILES]
+    return [(args.urdf, "mechanism"), (args.motion, "--motion"), (args.target, "--target")]
 
 
 def _show_markers_run(args: argparse.Namespace) -> int:
