@@ -283,8 +283,9 @@ def _check_path_text(path: StrPath | None, flag: str, what: str) -> Path:
     return Path(path)
 
 
-def _check_target(p: Path, text: str, flag: str, suffixes: Collection[str] | None) -> str:
-    """What is at an output file's own path, refused unless nothing or a writable regular file; returns its kind."""
+def _check_target(p: Path, text: str, flag: str, suffixes: Collection[str] | None) -> None:
+    """An output file's own path: refused unless it names a file of an accepted suffix where there is
+    nothing yet or a writable regular file."""
     kind = _kind(p)
     if kind == "folder" or p.name in ("", ".", ".."):
         raise OutputError(f"{flag} {p}: is a folder; give a file name")
@@ -298,7 +299,6 @@ def _check_target(p: Path, text: str, flag: str, suffixes: Collection[str] | Non
                           f"link); give a file name")
     if kind == "file" and not os.access(p, os.W_OK):
         raise OutputError(f"{flag} {p}: the file exists and is not writable")
-    return kind
 
 
 def check_output_file(path: StrPath | None, flag: str = "--out", suffixes: Collection[str] | None = None) -> Path:
@@ -366,18 +366,21 @@ def write_output_files(files: Sequence[tuple[Path, bytes | str, str]]) -> list[P
     one :class:`OutputError` naming the path and the reason. (Only a failure of the renames
     themselves, after every byte is on disk, could leave some files new and some old.)
     """
-    staged: list[tuple[str, Path]] = []
+    staged: list[tuple[str, Path, str]] = []
     try:
         for path, content, flag in files:
             data = content.encode("utf-8") if isinstance(content, str) else content
             try:
-                staged.append((_stage_file(path, data), path))
+                staged.append((_stage_file(path, data), path, flag))
             except OSError as exc:
                 raise OutputError(f"{flag} {path}: cannot write the file ({exc.strerror or exc})") from None
-        for tmp, path in staged:
-            os.replace(tmp, path)
+        for tmp, path, flag in staged:
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise OutputError(f"{flag} {path}: cannot put the file in place ({exc.strerror or exc})") from None
     except BaseException:
-        for tmp, _ in staged:
+        for tmp, _, _ in staged:
             try:
                 os.unlink(tmp)
             except FileNotFoundError:

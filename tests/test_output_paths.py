@@ -265,3 +265,14 @@ def test_every_writing_flag_refuses_an_unwritable_place_first(key, tmp_path, cap
     assert err.startswith(f"kneeopt {command}: error: {flag}"), err
     assert "/proc" in err and "is not writable" in err
     assert not (tmp_path / "k.osim").exists()
+
+
+def test_a_path_that_became_a_folder_after_the_check_is_one_line(tmp_path):
+    """Between the check and the write the target became a folder: the rename is refused in one line, and no
+    temporary file stays."""
+    target = check_output_file(tmp_path / "k.osim", "--osim")
+    target.mkdir()
+    (target / "inside").write_text("")
+    with pytest.raises(OutputError, match=r"--osim .*k\.osim: cannot put the file in place"):
+        write_output_files([(target, "x", "--osim")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k.osim"]
