@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -276,3 +277,17 @@ def test_a_path_that_became_a_folder_after_the_check_is_one_line(tmp_path):
     with pytest.raises(OutputError, match=r"--osim .*k\.osim: cannot put the file in place"):
         write_output_files([(target, "x", "--osim")])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["k.osim"]
+
+
+#: ways of writing a file that bypass the atomic writers of kneeopt.files
+NON_ATOMIC = re.compile(r"open\([^)\n]*['\"][wax]\+?b?['\"]|\.write_text\(|\.write_bytes\(|\.savefig\(|savetxt\(|"
+                        r"json\.dump\(|shutil\.copy|\.to_csv\(index|pickle\.dump\(")
+
+
+def test_every_file_kneeopt_writes_goes_through_the_atomic_writers():
+    """No module but kneeopt/files.py opens a file for writing, saves a figure or dumps into a file itself."""
+    package = ROOT / "kneeopt"
+    found = [f"{p.relative_to(ROOT)}:{n}: {line.strip()}" for p in sorted(package.rglob("*.py"))
+             if p != package / "files.py"
+             for n, line in enumerate(p.read_text().splitlines(), 1) if NON_ATOMIC.search(line)]
+    assert found == []
