@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import SubParsers
@@ -53,15 +54,15 @@ def run(args: argparse.Namespace) -> int:
     from ..viz.viewer import Style, Viewer
 
     if args.html is not None:
-        from ..files import check_output_file
+        from ..files import check_output_files
 
-        check_output_file(args.html, "--html")
+        check_output_files((args.html, "--html"), inputs=_inputs(args))
     if args.fps is not None and not (args.fps > 0 and args.fps < float("inf")):
         raise DataError(f"--fps must be a positive finite number of frames per second, got {args.fps:g}")
-    from pathlib import Path
-
     if Path(args.urdf).is_dir():
         return _show_markers_run(args)
+    if not Path(args.urdf).exists():
+        raise DataError(f"{args.urdf}: not found; give a mechanism file or the output folder of a 'markers' run")
     if args.every != 1:
         raise DataError("--every is for the output folder of a 'markers' run")
     mech = load_mechanism(args.urdf)
@@ -86,6 +87,17 @@ def run(args: argparse.Namespace) -> int:
               f"({', '.join(f'{v * 1e3:.3f}' for v in c.point)}) mm in the {mech.fixed_link} frame, "
               f"g = {c.g * 1e3:.3g} mm (seed 000 Eq. 2.20)")
     return _output(viewer, args)
+
+
+#: the files of a 'markers' run that ``kneeopt show`` reads (none may be replaced by ``--html``)
+RUN_FILES = ("result.json", "leg.urdf", "configurations.csv", "markers.csv", "kneeopt-manifest.json")
+
+
+def _inputs(args: argparse.Namespace) -> list[tuple[str | None, str]]:
+    """The files ``kneeopt show`` reads, as ``(path, what)``: its ``--html`` may be none of them."""
+    if Path(args.urdf).is_dir():
+        return [(str(Path(args.urdf) / name), f"run folder's {name}") for name in RUN_FILES]
+    return [(args.urdf, "mechanism"), (args.motion, "--motion"), (args.target, "--target")]
 
 
 def _show_markers_run(args: argparse.Namespace) -> int:
@@ -115,7 +127,9 @@ def _output(viewer: Viewer, args: argparse.Namespace) -> int:
     for note in viewer.notes:
         print(note)
     if args.html is not None:
-        path = viewer.save_html(args.html)
+        from ..files import write_output_files
+
+        path = write_output_files([(Path(args.html), viewer.static_html(), "--html")])[0]
         print(f"wrote {path}")
         return 0
     url = viewer.serve(zmq_url=args.zmq_url, host=args.host)
