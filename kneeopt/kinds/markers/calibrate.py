@@ -4,8 +4,9 @@ From the mean of the static frames:
 
 1. the ISB-like frames of pelvis, thigh, shank and foot from the landmarks
    (:mod:`kneeopt.leg.anatomy`; the hip centre by Harrington et al. 2007);
-2. the segments' sizes (hip to knee, knee to ankle, inter-ASIS and epicondyle widths) and the leg's
-   joint centres in its link frames, so the leg is the subject's, not the human model's;
+2. the segments' sizes (hip to knee, knee to ankle, inter-ASIS and epicondyle widths), refused when no body
+   has them with the unit the file declares (:mod:`.checks`), and the leg's joint centres in its link frames, so
+   the leg is the subject's, not the human model's;
 3. the position of every marker the marker set leaves to the static trial, in its link's frame;
 4. the knee mechanism's femur and tibia frames in the thigh and shank: the tibia frame at the
    shank's origin (the knee centre), and the femur frame where the mechanism, assembled at the static
@@ -26,6 +27,7 @@ from ...leg.anatomy import foot_frame, harrington_hip_centre, pelvis_frame, shan
 from ...leg.build import LegGeometry, knee_anatomy
 from ...leg.human import human_leg, placed_visuals
 from ...model.mechanism import Mechanism
+from .checks import check_knee_translation, check_marker_reach, check_segment_sizes
 from .markerset import MarkerSet
 
 
@@ -105,6 +107,10 @@ def calibrate(static: MarkerTrial, ms: MarkerSet, knee: Mechanism, frames: tuple
     T_foot = foot_frame(ankle, lm("heel"), lm("toe"), T_shank[:3, 2])
     pelvis, thigh, shank, foot = ("middle_pelvis", f"{side}_upperleg", f"{side}_lowerleg", f"{side}_foot")
     T_lab = {pelvis: T_pelvis, thigh: T_thigh, shank: T_shank, foot: T_foot}
+    sizes = {"thigh": float(np.linalg.norm(hip - knee_c)), "shank": float(np.linalg.norm(knee_c - ankle)),
+             "epicondyles": float(np.linalg.norm(le - me)), "asis": float(np.linalg.norm(ra - la)),
+             "malleoli": float(np.linalg.norm(lmal - mmal))}
+    check_segment_sizes(static, sizes)  # before the knee is assembled: a static trial in another unit stops here
 
     def local(link: str, x: FloatArray) -> FloatArray:
         T = T_lab[link]
@@ -122,9 +128,7 @@ def calibrate(static: MarkerTrial, ms: MarkerSet, knee: Mechanism, frames: tuple
                             "but the static frames do not hold it")
         markers[m.name] = (m.link, local(m.link, mean[m.name]))
         from_static.append(m.name)
-    sizes = {"thigh": float(np.linalg.norm(hip - knee_c)), "shank": float(np.linalg.norm(knee_c - ankle)),
-             "epicondyles": float(np.linalg.norm(le - me)), "asis": float(np.linalg.norm(ra - la)),
-             "malleoli": float(np.linalg.norm(lmal - mmal))}
+    check_marker_reach(ms, markers, sizes, static, from_static)
     # the knee: assembled at the static flexion, placed so that the static pose is one of its poses
     T_shank_thigh = np.linalg.inv(T_shank) @ T_thigh
     leg_anatomy = Anatomy(thigh, shank, side)
@@ -136,6 +140,9 @@ def calibrate(static: MarkerTrial, ms: MarkerSet, knee: Mechanism, frames: tuple
     T_tibia_anat[:3, :3], T_tibia_anat[:3, 3] = an.A_tibia, np.asarray(an.tibia_origin, dtype=float)
     T_shank_tibia: FloatArray = np.asarray(np.linalg.inv(T_tibia_anat), dtype=np.float64)
     T_thigh_femur = np.linalg.inv(T_shank_thigh) @ T_shank_tibia @ T_tibia_femur
+    T_femur_anat = np.eye(4)
+    T_femur_anat[:3, :3], T_femur_anat[:3, 3] = an.A_femur, np.asarray(an.femur_origin, dtype=float)
+    check_knee_translation(knee.source, T_shank_tibia @ T_tibia_femur @ T_femur_anat, float(static_knee[0]))
     # meshes of the human model, scaled to the subject
     h = human_leg(side)
     s_thigh = sizes["thigh"] / h.thigh_length

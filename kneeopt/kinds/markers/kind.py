@@ -3,6 +3,8 @@
 Stages, one function each, composed by :func:`run_markers`: :func:`read_trials`, :func:`load_knee`,
 :func:`~.calibrate.calibrate` (the static trial), :func:`build_leg`, :func:`~.mko.fit_trial` (IPOPT per
 frame through the NLP layer) and :func:`knee_motion` (the knee's anatomical angles and translations).
+Before the work and after the fit, :mod:`.checks` refuses what no body or trial can be (frames past the
+trial's end, a unit that makes a thigh 390 m long, a marker RMS of metres).
 The typed :class:`MarkersResult` is written by :func:`write_markers`; its figures are drawn by
 :mod:`kneeopt.viz.markers_figures`. The file format is in :mod:`.spec`.
 """
@@ -27,6 +29,14 @@ from ...motion import Motion
 from ..registry import ProblemKind, RunReport, Table, register_kind
 from ..settings import solver_options_of
 from .calibrate import Calibration, calibrate
+from .checks import (
+    check_cluster_scale,
+    check_fit,
+    check_not_all_short,
+    check_trial_span,
+    frame_range,
+    require_frames,
+)
 from .mko import TrialFit, fit_trial, fit_whole_trial
 from .spec import MarkersSpec, load_markers_table
 
@@ -71,10 +81,25 @@ class MarkersResult:
 
 
 def read_trials(spec: MarkersSpec) -> tuple[MarkerTrial, MarkerTrial]:
-    """The trial and the static trial (the same file when no static trial is given)."""
+    """The trial and the static trial (the same file when no static trial is given), each refused when it holds
+    zero frames or its markers span more or less than a body with the unit it declares."""
     trial = read_markers(spec.trial)
     static = trial if spec.static == spec.trial else read_markers(spec.static)
+    require_frames(trial, "fitted")
+    require_frames(static, "the static trial")
+    check_trial_span(static)
+    check_trial_span(trial)
     return trial, static
+
+
+def fitted_frames(spec: MarkersSpec, trial: MarkerTrial, static: MarkerTrial) -> np.ndarray:
+    """The 0-based frames to fit (``frames`` and ``every``), refused when ``frames`` or ``static.frames`` reach
+    past their trial's end, or when every frame to fit is short of markers."""
+    first, last = frame_range(spec.source, "frames", spec.frames, trial)
+    frame_range(spec.source, "static.frames", spec.static_frames, static)
+    frames = np.arange(first, last + 1, spec.every)
+    check_not_all_short(trial, spec.marker_set, frames)
+    return frames
 
 
 def load_knee(spec: MarkersSpec) -> tuple[str, Mechanism]:
@@ -130,7 +155,9 @@ def _status(fit: TrialFit) -> str:
 
 
 def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None = None) -> MarkersResult:
+    """Read, check (:mod:`.checks`), calibrate, build the leg, fit the frames and check the fit."""
     trial, static = read_trials(spec)
+    frames = fitted_frames(spec, trial, static)
     knee_text, knee = load_knee(spec)
     cal = calibrate(static, spec.marker_set, knee, spec.static_frames)
     factor = None
@@ -139,9 +166,8 @@ def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None
         knee_text, knee = scale_knee(knee, factor)
         cal = calibrate(static, spec.marker_set, knee, spec.static_frames)
     text, leg = build_leg(knee_text, knee, cal, spec.name)
-    first, last = spec.frames if spec.frames is not None else (0, trial.n_frames - 1)
-    last = min(last, trial.n_frames - 1)
-    frames = np.arange(first, last + 1, spec.every)
+    if trial is not static:
+        check_cluster_scale(trial, cal.geometry.markers, static, cal.geometry.links)
     with solver_options_of(spec.source):
         if spec.method == "whole_trial":
             fit = fit_whole_trial(leg, knee, cal, trial, spec.marker_set, spec.smoothness, spec.window, frames,
@@ -150,6 +176,7 @@ def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None
             fit = fit_trial(leg, knee, cal, trial, spec.marker_set, frames, spec.solver, progress)
     t = trial.time_s[frames]
     motion = knee_motion(leg, fit, t)
+    check_fit(trial, fit.labels, fit.marker_mm, fit.solved, None if motion is None else motion.grood_suntay()[:, 3:])
     return MarkersResult(spec, _status(fit), trial, cal, knee, leg, text, fit, motion, t, factor)
 
 
