@@ -77,8 +77,9 @@ RANGES: dict[str, PlausibleRange] = {
         "the malleolus markers' distance", 0.03, 0.20,
         "bimalleolar breadth 50 to 90 mm, plus skin and two marker radii"),
     "frame_span": PlausibleRange(
-        "the span of one frame's markers", 0.01, 10.0,
-        "two markers at least a marker's diameter (9 mm and up) apart; one person fits in 10 m"),
+        "the span of one frame's markers", 0.01, 5.0,
+        "two markers at least a marker's diameter (9 mm and up) apart; a person's markers, arms raised, span some "
+        "2.5 m (the three real captures here: 1.36 to 1.48 m)"),
     "marker_reach_end": PlausibleRange(
         "a pelvis or foot marker's distance from mid-ASIS or the ankle centre", 0.0, 0.40,
         "a pelvis is some 300 mm deep and wide with its markers, "

@@ -187,8 +187,9 @@ def check_fit(trial: MarkerTrial, labels: Sequence[str], marker_mm: FloatArray, 
     if np.isfinite(d).any():
         rms = float(np.sqrt(np.nanmean(d * d)))
         _check_after_fit(trial, "the fit's marker RMS", rms, RANGES["marker_rms"])
-        with np.errstate(invalid="ignore"):
-            per = np.sqrt(np.nanmean(np.where(np.isfinite(d), d * d, np.nan), axis=0))
+        seen = np.isfinite(d).sum(axis=0)
+        per = np.full(d.shape[1], np.nan)
+        per[seen > 0] = np.sqrt(np.nansum(d * d, axis=0)[seen > 0] / seen[seen > 0])
         worst = int(np.nanargmax(per)) if np.isfinite(per).any() else -1
         if worst >= 0:
             _check_after_fit(trial, f"marker '{labels[worst]}''s RMS over the fit", float(per[worst]),

@@ -145,7 +145,10 @@ def knee_motion(leg: Mechanism, fit: TrialFit, time_s: np.ndarray) -> Motion | N
 def _status(fit: TrialFit) -> str:
     bad = [(f, s) for f, s in zip(fit.frames, fit.status) if not s.startswith("skipped") and s != "solved"]
     if not fit.solved.any():
-        return "no frame was solved" + (f" (frame {bad[0][0] + 1}: {bad[0][1]})" if bad else " (every frame skipped)")
+        if bad:
+            return f"no frame was solved (frame {bad[0][0] + 1}: {bad[0][1]})"
+        return (f"no frame was solved (every one of the {len(fit.frames)} frames skipped; frame "
+                f"{int(fit.frames[0]) + 1}: {fit.status[0]})" if len(fit.frames) else "no frame was fitted")
     if bad:
         return f"{len(bad)} frames not solved (first: frame {bad[0][0] + 1}: {bad[0][1]})"
     worst = float(np.nanmax(fit.closure_mm[fit.solved]))

@@ -24,7 +24,7 @@ File format (TOML; positions in mm in the link's frame)::
 
     [markers]                              # tracked markers
     "R.TH1" = { link = "right_upperleg" }  # position from the static trial
-    "R.SH1" = { link = "right_lowerleg", weight = 0.5 }
+    "R.SH1" = { link = "right_lowerleg", weight = 0.5 }   # 0 to 1000 (relative)
     "X" = { link = "right_upperleg", position_mm = [10.0, -200.0, 40.0] }
 
 Links are those of the leg (:mod:`kneeopt.leg`): ``middle_pelvis`` and ``<side>_upperleg``,
@@ -40,6 +40,9 @@ from pathlib import Path
 from ...errors import DataError
 from ..registry import Table, read_problem_table
 
+#: the largest marker weight: weights are relative (per mm of residual), and a marker 1000 times heavier than
+#: the others already places its segment alone, so a larger weight is taken for a typing error
+MAX_WEIGHT = 1000.0
 LANDMARK_ROLES = ("right_asis", "left_asis", "right_psis", "left_psis", "sacrum", "lateral_epicondyle",
                   "medial_epicondyle", "lateral_malleolus", "medial_malleolus", "heel", "toe")
 REQUIRED_LANDMARKS = ("right_asis", "left_asis", "lateral_epicondyle", "medial_epicondyle", "lateral_malleolus",
@@ -128,7 +131,7 @@ def marker_set_from_table(t: Table) -> MarkerSet:
     for name in mt.keys():
         m = mt.table(name)
         link = m.require("link", str, choices=list(links))
-        w = m.number("weight", 1.0, minimum=0.0)
+        w = m.number("weight", 1.0, minimum=0.0, maximum=MAX_WEIGHT)
         pos = None
         if "position_mm" in m:
             xyz = m.numbers("position_mm")
@@ -141,4 +144,11 @@ def marker_set_from_table(t: Table) -> MarkerSet:
     mt.done()
     if not markers:
         mt.fail("", "no markers")
+    if not any(m.weight > 0 for m in markers):
+        mt.fail("", "every marker weighs 0: nothing to fit")
+    for ln in links:
+        mine = [m for m in markers if m.link == ln]
+        if min_markers[ln] > 0 and mine and not any(m.weight > 0 for m in mine):
+            mt.fail("", f"every marker of {ln} ({', '.join(m.name for m in mine)}) weighs 0, but a frame needs "
+                    f"{min_markers[ln]} of them to place it")
     return MarkerSet(side, tuple(markers), landmarks, min_markers, str(t.source))
