@@ -23,6 +23,8 @@ from .errors import DataError
 
 #: metres per unit, the length units a marker file may declare (one spelling each)
 UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0}
+#: the order in which a refusal suggests another unit: mm and m, the units of TRC and C3D files, first
+UNIT_PREFERENCE = ("mm", "m", "cm", "dm")
 #: other spellings of those units
 UNIT_ALIASES = {"millimeters": "mm", "millimetres": "mm", "meters": "m", "metres": "m"}
 
@@ -144,22 +146,15 @@ def likely_units(ratio: float, declared: str) -> list[str]:
 
 
 def unit_for_range(value_m: float, declared: str, rng: PlausibleRange) -> str | None:
-    """The length unit (other than ``declared``) in which the file's numbers give a value within ``rng``; the one
-    nearest the range's middle (geometric) when several do; None when none does."""
+    """The length unit (other than ``declared``) in which the file's numbers give a value within ``rng``: the
+    first that does of :data:`UNIT_PREFERENCE` (the units files are written in most); None when none does."""
     d = canonical_unit(declared)
     if d is None or not (math.isfinite(value_m) and value_m > 0):
         return None
-    mid = math.sqrt(max(rng.low, 1e-9) * rng.high)
-    best: tuple[float, str] | None = None
-    for u, s in UNIT_SCALE.items():
-        if u == d:
-            continue
-        v = value_m * s / UNIT_SCALE[d]
-        if rng.holds(v):
-            score = abs(math.log(v / mid))
-            if best is None or score < best[0]:
-                best = (score, u)
-    return None if best is None else best[1]
+    for u in UNIT_PREFERENCE:
+        if u != d and rng.holds(value_m * UNIT_SCALE[u] / UNIT_SCALE[d]):
+            return u
+    return None
 
 
 def implausible_length(source: str, what: str, value_m: float, declared: str, rng: PlausibleRange) -> str:
@@ -201,6 +196,6 @@ def check_ratio(source: str, what: str, ratio: float, declared: str, bounds: tup
     raise ImplausibleError(line + (f": is the file in {units[0]} rather than {declared}?" if units else ""))
 
 
-__all__ = ["CLUSTER_PAIR_MIN_M", "CLUSTER_RATIO", "ImplausibleError", "MARKER_REACH_MARGIN_M", "PlausibleRange", "RANGES", "UNIT_SCALE",
+__all__ = ["CLUSTER_PAIR_MIN_M", "CLUSTER_RATIO", "ImplausibleError", "MARKER_REACH_MARGIN_M", "PlausibleRange", "RANGES", "UNIT_PREFERENCE", "UNIT_SCALE",
            "canonical_unit", "check_length", "check_ratio", "implausible_length", "likely_units", "mm_text",
            "unit_for_range"]

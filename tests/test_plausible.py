@@ -91,13 +91,15 @@ def test_the_issues_thigh_names_file_value_unit_and_the_likely_unit():
     assert "rather than" not in str(e.value) and "3,907 mm" in str(e.value)
 
 
-def test_unit_for_range_picks_the_unit_nearest_the_middle():
+def test_unit_for_range_prefers_mm_and_m():
     r = RANGES["thigh"]
     assert unit_for_range(390.0, "m", r) == "mm"
     assert unit_for_range(39.0, "m", r) == "cm"
     assert unit_for_range(0.4, "m", r) is None  # already plausible in no other unit
     assert unit_for_range(0.0004, "meters", r) is None  # would be 0.4 mm... in no unit a thigh
     assert unit_for_range(0.0004, "mm", r) == "m"
+    # a wide range that two units explain: mm and m before cm and dm
+    assert unit_for_range(0.00105, "mm", RANGES["frame_span"]) == "m"
     assert unit_for_range(-1.0, "m", r) is None and unit_for_range(1.0, "furlong", r) is None
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ...errors import DataError
-from ..registry import Table, read_problem_table
+from ..registry import ProblemFileError, Table, read_problem_table
 
 #: the largest marker weight: weights are relative (per mm of residual), and a marker 1000 times heavier than
 #: the others already places its segment alone, so a larger weight is taken for a typing error
@@ -145,10 +145,10 @@ def marker_set_from_table(t: Table) -> MarkerSet:
     if not markers:
         mt.fail("", "no markers")
     if not any(m.weight > 0 for m in markers):
-        mt.fail("", "every marker weighs 0: nothing to fit")
+        raise ProblemFileError(f"{t.source}: [markers]: every marker weighs 0: nothing to fit")
     for ln in links:
         mine = [m for m in markers if m.link == ln]
         if min_markers[ln] > 0 and mine and not any(m.weight > 0 for m in mine):
-            mt.fail("", f"every marker of {ln} ({', '.join(m.name for m in mine)}) weighs 0, but a frame needs "
-                    f"{min_markers[ln]} of them to place it")
+            raise ProblemFileError(f"{t.source}: [markers]: every marker of {ln} ({', '.join(m.name for m in mine)}) "
+                                   f"weighs 0, but a frame needs {min_markers[ln]} of them to place it")
     return MarkerSet(side, tuple(markers), landmarks, min_markers, str(t.source))
