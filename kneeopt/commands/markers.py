@@ -24,7 +24,6 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..io.markers import read_markers
-
     from ..kinds.markers.checks import check_trial_span
 
     trial = read_markers(args.file)

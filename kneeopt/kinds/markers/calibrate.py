@@ -142,7 +142,7 @@ def calibrate(static: MarkerTrial, ms: MarkerSet, knee: Mechanism, frames: tuple
     T_thigh_femur = np.linalg.inv(T_shank_thigh) @ T_shank_tibia @ T_tibia_femur
     T_femur_anat = np.eye(4)
     T_femur_anat[:3, :3], T_femur_anat[:3, 3] = an.A_femur, np.asarray(an.femur_origin, dtype=float)
-    check_knee_translation(knee.source, T_shank_tibia @ T_tibia_femur @ T_femur_anat, float(static_knee[0]))
+    check_knee_translation(str(knee.source), T_shank_tibia @ T_tibia_femur @ T_femur_anat, float(static_knee[0]))
     # meshes of the human model, scaled to the subject
     h = human_leg(side)
     s_thigh = sizes["thigh"] / h.thigh_length

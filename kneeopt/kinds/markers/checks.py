@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ...errors import DataError
 from ...geometry.rotations import FloatArray
@@ -35,8 +36,10 @@ from .markerset import MarkerSet
 SAMPLED_FRAMES = 100
 
 
-def _sampled(n_frames: int) -> FloatArray:
-    return np.unique(np.linspace(0, n_frames - 1, min(n_frames, SAMPLED_FRAMES)).round().astype(int))
+def _sampled(n_frames: int) -> npt.NDArray[np.intp]:
+    out: npt.NDArray[np.intp] = np.unique(
+        np.linspace(0, n_frames - 1, min(n_frames, SAMPLED_FRAMES)).round().astype(np.intp))
+    return out
 
 
 def require_frames(trial: MarkerTrial, role: str) -> None:
@@ -81,7 +84,7 @@ def frame_range(spec_source: Path, key: str, frames: tuple[int, int] | None, tri
     return first, last
 
 
-def check_not_all_short(trial: MarkerTrial, ms: MarkerSet, frames: Sequence[int]) -> None:
+def check_not_all_short(trial: MarkerTrial, ms: MarkerSet, frames: Sequence[int] | npt.NDArray[np.int_]) -> None:
     """Refuse, before any work, a fit in which every frame to fit holds too few markers on some segment."""
     labels = [m.name for m in ms.markers if m.name in trial.labels]
     if not labels or not len(frames):
