@@ -7,7 +7,8 @@ data folder)::
     name = "jam_overground_spherical"     # optional
     trial = "shared:mocap/jam_lenhart2015_overground_17.trc"   # C3D or TRC
     marker_set = "jam_lenhart2015_markerset.toml"
-    frames = [1, 515]                     # optional: first and last frame (1-based, inclusive)
+    frames = [1, 515]                     # optional: first and last frame (1-based, inclusive; refused when
+                                          # past the trial's end)
     every = 1                             # optional: fit every n-th frame
 
     [static]                              # the calibration trial
