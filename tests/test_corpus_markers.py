@@ -306,6 +306,22 @@ solve_case("trial_thigh_and_shank_labels_swapped", "trial.trc", "RMS", walk=swap
 solve_case("trial_heel_and_toe_labels_swapped", "trial.trc", "RMS", walk=swapped("RHEE", "RMT1"))
 solve_case("trial_left_and_right_asis_swapped", "trial.trc", "RMS", walk=swapped("RASI", "LASI"))
 
+def glitch(which: str, frame: int, factor: float):
+    lb, P = subject()[which]
+    Q = P.copy()
+    Q[frame] *= factor
+    return lambda: trc(which, P=Q)
+
+
+def gap(which: str, frame: int, label: str):
+    lb, P = subject()[which]
+    Q = P.copy()
+    Q[frame, lb.index(label)] = np.nan
+    return lambda: trc(which, P=Q)
+
+
+solve_case("trial_one_frame_a_thousand_times_off", "trial.trc", "RMS", walk=glitch("walk", 3, 1000.0))
+
 # ---------------------------------------------------------------- marker sets
 solve_case("marker_set_absent_landmark", "static.trc", "medial_epicondyle", "RMKN2",
            ms=ms_edit('medial_epicondyle = "RMKN"', 'medial_epicondyle = "RMKN2"'))
@@ -335,6 +351,7 @@ solve_case("frames_exactly_the_trial", ok=same_answer, prob=problem(extra="frame
 solve_case("extra_marker_nan_in_every_frame", ok=same_answer, walk=with_extra_nan_marker("walk"),
            static=with_extra_nan_marker("static"))
 solve_case("crlf_line_ends", ok=same_answer, walk=lambda: trc("walk").replace("\n", "\r\n"))
+solve_case("static_landmark_gap_in_one_frame", ok=same_answer, static=gap("static", 2, "RMKN"))
 solve_case("static_of_one_frame", ok=same_answer, static=lambda: trc("static", P=subject()["static"][1][:1]))
 
 
