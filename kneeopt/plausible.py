@@ -122,6 +122,13 @@ def mm_text(value_m: float) -> str:
     return f"{v:.3g}"
 
 
+def ratio_text(ratio: float) -> str:
+    """A ratio for a message: ``1,000`` or ``12.5`` or ``0.1``."""
+    if math.isfinite(ratio) and abs(ratio) >= 100:
+        return f"{ratio:,.0f}"
+    return f"{ratio:.3g}"
+
+
 def canonical_unit(unit: str) -> str | None:
     """``"mm"``, ``"cm"``, ``"dm"`` or ``"m"`` for a unit's spelling (None when it is not a length unit)."""
     u = unit.strip().lower()
@@ -185,17 +192,17 @@ def check_ratio(source: str, what: str, ratio: float, declared: str, bounds: tup
     Raises
     ------
     ImplausibleError
-        ``"walk.trc: the right_upperleg markers are 1,000 times as far apart as in the static trial with the unit
-        it declares (m): is the file in mm rather than m?"``.
+        ``"walk.trc: with the unit it declares (m), the right_upperleg markers lie 1,000 times as far apart as on
+        the leg calibrated on static.trc (median over pairs and frames); ...: is the file in mm rather than m?"``.
     """
     if math.isfinite(ratio) and bounds[0] <= ratio <= bounds[1]:
         return
     units = likely_units(ratio, declared)
-    line = (f"{source}: {what} {ratio:,.3g} times as far apart as {against} with the unit it declares "
-            f"({declared}); a rigid-enough cluster gives {bounds[0]:g} to {bounds[1]:g}")
+    line = (f"{source}: with the unit it declares ({declared}), {what} {ratio_text(ratio)} times as far apart as "
+            f"{against}; a rigid-enough cluster gives {bounds[0]:g} to {bounds[1]:g}")
     raise ImplausibleError(line + (f": is the file in {units[0]} rather than {declared}?" if units else ""))
 
 
 __all__ = ["CLUSTER_PAIR_MIN_M", "CLUSTER_RATIO", "ImplausibleError", "MARKER_REACH_MARGIN_M", "PlausibleRange", "RANGES", "UNIT_PREFERENCE", "UNIT_SCALE",
-           "canonical_unit", "check_length", "check_ratio", "implausible_length", "likely_units", "mm_text",
+           "canonical_unit", "check_length", "check_ratio", "implausible_length", "likely_units", "mm_text", "ratio_text",
            "unit_for_range"]

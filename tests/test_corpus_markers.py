@@ -222,7 +222,7 @@ solve_case("trial_declares_mm_holding_m", "trial.trc", "(mm)", "is the file in m
            walk=lambda: trc("walk", scale=1e-3))
 solve_case("static_declares_mm_holding_cm", "static.trc", "thigh", "cm rather than mm",
            static=lambda: trc("static", scale=0.1))
-solve_case("trial_declares_mm_holding_cm", "trial.trc", "markers are", "on the leg calibrated on", "cm rather than mm",
+solve_case("trial_declares_mm_holding_cm", "trial.trc", "(mm), the middle_pelvis markers lie", "on the leg calibrated on", "cm rather than mm",
            walk=lambda: trc("walk", scale=0.1))
 solve_case("trial_declares_cm_holding_mm", "trial.trc", "(cm)", "mm rather than cm",
            walk=lambda: trc("walk", units="cm"))

@@ -111,7 +111,7 @@ def test_likely_units_and_ratio_bounds():
     check_ratio("t.trc", "x", lo, "m")
     check_ratio("t.trc", "x", hi, "m")
     with pytest.raises(ImplausibleError, match="is the file in mm rather than m"):
-        check_ratio("t.trc", "the thigh markers are", 998.0, "m", against="on the leg")
+        check_ratio("t.trc", "the thigh markers lie", 998.0, "m", against="on the leg")
     with pytest.raises(ImplausibleError):
         check_ratio("t.trc", "x", lo * (1 - 1e-9), "m")
     with pytest.raises(ImplausibleError):
@@ -258,7 +258,7 @@ def test_cluster_scale_against_the_calibrated_leg():
     for factor, unit, hint in ((10.0, "cm", "mm rather than cm"), (0.1, "mm", "cm rather than mm"),
                                (1000.0, "m", "mm rather than m")):
         t = MarkerTrial(walk.labels, walk.positions * factor, 100.0, walk.time_s, "walk.trc", unit)
-        with pytest.raises(ImplausibleError, match=rf"walk\.trc: the middle_pelvis markers are .* {hint}\?"):
+        with pytest.raises(ImplausibleError, match=rf"walk\.trc: with the unit it declares \({unit}\), the middle_pelvis markers lie [0-9.,]+ times as far apart as on the leg calibrated on .* {hint}\?"):
             check_cluster_scale(t, cal.geometry.markers, st, cal.geometry.links)
     # at the ratio's bounds: accepted
     for factor in (CLUSTER_RATIO[0] * (1 + 1e-9), CLUSTER_RATIO[1] * (1 - 1e-9)):

@@ -170,8 +170,8 @@ def check_cluster_scale(trial: MarkerTrial, markers: Mapping[str, tuple[str, Flo
                 d = d[np.isfinite(d)]
                 ratios.extend((d / d_leg).tolist())
         if ratios:
-            check_ratio(trial.source, f"the {link} markers are (median over pairs and frames)",
-                        float(np.median(ratios)), trial.file_unit, against=f"on the leg calibrated on {static.source}")
+            check_ratio(trial.source, f"the {link} markers lie", float(np.median(ratios)), trial.file_unit,
+                        against=f"on the leg calibrated on {static.source} (median over pairs and frames)")
 
 
 def check_fit(trial: MarkerTrial, labels: Sequence[str], marker_mm: FloatArray, solved: FloatArray,
