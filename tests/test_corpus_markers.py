@@ -102,11 +102,14 @@ def solve_argv(tmp: Path, p: Path) -> list[str]:
 @lru_cache(maxsize=1)
 def baseline() -> tuple[np.ndarray, float]:
     """The undamaged input's answer: Grood-Suntay (n, 6) and marker RMS [mm]."""
+    import atexit
+    import shutil
     import tempfile
 
     from kneeopt.cli import main
 
     tmp = Path(tempfile.mkdtemp(prefix="kneeopt_corpus_markers_"))
+    atexit.register(shutil.rmtree, tmp, ignore_errors=True)
     assert main(solve_argv(tmp, write_inputs(tmp))) == 0
     return answer(tmp)
 
