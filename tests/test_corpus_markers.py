@@ -5,7 +5,8 @@ trial and a 6-frame walk of a hinge-knee leg, in mm), written as TRC or C3D with
 Each case is judged as ``tests/test_bad_inputs.py`` judges its own (its ``test_damaged_input``): refused with one
 ``kneeopt <cmd>: error:`` line that names the file, marker or key, exit 1 and no traceback; or, where the damage
 leaves a valid input, exit 0 and the same answer as the undamaged input (the knee's six Grood-Suntay values of
-every frame to 1e-7 rad and m, the marker RMS to 1e-4 mm).
+every frame to 1e-7 rad and m, the marker RMS to 1e-4 mm). The issue's own cases are also run on 40 frames of the
+real JAM walk and 20 of its static trial (marked ``shared_data``).
 """
 
 from __future__ import annotations
@@ -404,3 +405,52 @@ def test_corpus_size_and_spread():
     assert len(CASES) >= 35 and n["ok"] >= 8 and n["refused"] >= 35
     assert len({c.cid for c in CASES}) == len(CASES)
     assert {c.command for c in CASES} == {"solve", "markers"}
+
+
+# ---------------------------------------------------------------- the issue's cases on the real JAM captures
+JAM_SET = ROOT / "data" / "jam_lenhart2015_markerset.toml"
+
+
+def jam_cut(shared: Path, name: str, n: int, unit: str | None = None) -> str:
+    """The first ``n`` frames of a JAM capture (TRC, mm), its header's unit replaced by ``unit``."""
+    lines = (shared / "mocap" / name).read_text().splitlines()
+    keys, vals = lines[1].split("\t"), lines[2].split("\t")
+    vals[keys.index("NumFrames")] = str(n)
+    if unit is not None:
+        vals[keys.index("Units")] = unit
+    lines[2] = "\t".join(vals)
+    return "\n".join(lines[:6] + lines[6:6 + n]) + "\n"
+
+
+def jam_case(cid, *expect, walk_unit=None, static_unit=None, walk_frames=40, extra="", argv=None, ok=None):
+    def build(tmp, shared):
+        (tmp / "walk.trc").write_text(jam_cut(shared, "jam_lenhart2015_overground_17.trc", walk_frames, walk_unit))
+        (tmp / "static.trc").write_text(jam_cut(shared, "jam_lenhart2015_static1.trc", 20, static_unit))
+        if argv is not None:
+            return [a.replace("TMP", str(tmp)) for a in argv]
+        p = tmp / "p.toml"
+        p.write_text(problem(trial="walk.trc", ms=str(JAM_SET), extra=extra))
+        return solve_argv(tmp, p)
+
+    return Case(cid, "markers" if argv else "solve", build, expect, ok)
+
+
+JAM_CASES = [
+    jam_case("jam_walk_and_static_declare_m", "static.trc", "(m)", "mm rather than m", walk_unit="m", static_unit="m"),
+    jam_case("jam_static_in_m_beside_walk_in_mm", "static.trc", "(m)", "mm rather than m", static_unit="m"),
+    jam_case("jam_walk_in_m_beside_static_in_mm", "walk.trc", "(m)", "mm rather than m", walk_unit="m"),
+    jam_case("jam_frames_1_9999_on_40_frames", "'frames'", "[1, 9999]", "holds 40 frames (1 to 40)",
+             extra="frames = [1, 9999]"),
+    jam_case("jam_walk_of_zero_frames", "walk.trc", "zero frames", walk_frames=0),
+    jam_case("jam_markers_lists_the_landmarks_the_walk_lacks", argv=["markers", "TMP/walk.trc", "--marker-set",
+                                                                     str(JAM_SET)],
+             ok=lists("landmarks of the marker set absent from the file", "medial_epicondyle (R.Mkn)",
+                      "medial_malleolus (R.Man)")),
+]
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("c", JAM_CASES, ids=[c.cid for c in JAM_CASES])
+def test_the_issues_cases_on_the_jam_captures(c: Case, shared_data, tmp_path, capsys):
+    real = Case(c.cid, c.command, lambda tmp: c.build(tmp, shared_data), c.expect, c.ok)
+    bad.test_damaged_input(real, tmp_path, capsys)
