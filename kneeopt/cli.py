@@ -16,7 +16,7 @@ from typing import Protocol, TextIO
 from .errors import KneeoptError
 
 #: modules in ``kneeopt.commands`` that define ``register(subparsers)``
-COMMAND_MODULES = ["sweep", "measure", "show", "solve", "zoo", "osim", "markers"]
+COMMAND_MODULES = ["sweep", "measure", "show", "solve", "zoo", "osim", "markers", "mirror"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -47,6 +47,8 @@ from .mechanism import Joint, Link, Mechanism, Parameter
 #: the reflection through the sagittal plane in anatomical coordinates: z (to the subject's right) negated
 SAGITTAL: FloatArray = np.diag([1.0, 1.0, -1.0])
 OTHER_SIDE = {"right": "left", "left": "right"}
+#: the closure kinds whose file elements have a mirror rule (:func:`_mirror_closure`)
+MIRRORED_CLOSURE_KINDS = ("coincident", "distance", "sphere_plane", "coupling")
 
 
 class MirrorWarning(KneeoptWarning):
@@ -138,7 +140,7 @@ def _mirror_joint_origins(mech: Mechanism, S: dict[str, FloatArray], values: dic
 
 
 def _mirror_closure(c: Closure, mech: Mechanism, S: dict[str, FloatArray]) -> Closure:
-    if c.kind in ("coincident", "distance", "coupling"):
+    if c.kind in MIRRORED_CLOSURE_KINDS and c.kind != "sphere_plane":
         return c  # points (mirrored with their links), a length, one-coordinate joints (coordinates kept)
     if c.kind == "sphere_plane":
         n = S[mech.point(c.point2).link] @ np.asarray(c.normal, dtype=float)
@@ -271,5 +273,5 @@ def mechanism_for_side(mech: Mechanism, side: str, data: str) -> Mechanism:
     return mirrored
 
 
-__all__ = ["MirrorWarning", "SAGITTAL", "bone_reflection", "link_reflections", "mechanism_for_side",
+__all__ = ["MIRRORED_CLOSURE_KINDS", "MirrorWarning", "SAGITTAL", "bone_reflection", "link_reflections", "mechanism_for_side",
            "mirror_configuration", "mirror_mechanism", "mirror_rpy"]

@@ -1,0 +1,284 @@
+"""The mirror of a mechanism through its sagittal plane (kneeopt.model.mirror, ``kneeopt mirror``).
+
+- Twice is identity: every knee of urdf/, data/ and tests/data/, mirrored twice (in memory, and through
+  the files ``kneeopt mirror`` writes), has the file's numbers back (1e-12 m or rad).
+- The mirror is a mirror: at mirrored configurations every named point and link frame of the mirror is
+  the reflection of the original's (1e-12 m), every link frame right-handed; a solved pose of the original
+  is a closed pose of the mirror.
+- The anatomy (docs/conventions.md): a mirrored zoo knee swept along its driver gives the original's
+  anatomical angles and translations (1e-9 deg and mm); the formula on the mirror's anatomical poses gives
+  the original's alpha, px, py and beta, gamma, pz negated, exactly the signs the left-knee column of
+  conventions.md flips.
+- Jacobians: the mirror's closure Jacobians match finite differences on the manifold.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import ROOT, fd_jacobian_on_manifold, random_configuration
+
+from kneeopt.cli import main
+from kneeopt.geometry import grood_suntay_from_poses
+from kneeopt.kinematics.solver import ClosedLoopSolver
+from kneeopt.kinematics.state import Kinematics
+from kneeopt.kinematics.sweep import sweep
+from kneeopt.model import (
+    MirrorWarning,
+    load_mechanism,
+    mechanism_for_side,
+    mechanism_to_urdf,
+    mirror_configuration,
+    mirror_mechanism,
+    parse_mechanism,
+)
+from kneeopt.model.kinds import CLOSURE_SPECS
+from kneeopt.model.mirror import MIRRORED_CLOSURE_KINDS, link_reflections
+from kneeopt.zoo import catalogue
+
+KNEES = sorted([*(ROOT / "urdf").glob("*.urdf"), *(ROOT / "data").glob("*.urdf"), *(ROOT / "tests" / "data").glob("*.urdf")])
+TOL = 1e-12  # m, rad
+DEG_TOL = 1e-9  # deg
+MM_TOL = 1e-9  # mm
+
+#: a knee with bone axes along no coordinate axis (the tibia's turned 30 deg about its link's y), a visual
+#: box and an inertial, a floating and a prismatic joint, three closure kinds, a probe and a driver
+TILTED = """<robot name="tilted">
+  <link name="tibia"><visual><origin xyz="0.001 -0.2 0.003" rpy="0.1 0.2 0.3"/>
+    <geometry><box size="0.1 0.2 0.3"/></geometry></visual>
+    <inertial><origin xyz="0 -0.1 0.01" rpy="0 0 0"/><mass value="1"/>
+    <inertia ixx="0.1" ixy="0.01" ixz="0.02" iyy="0.2" iyz="0.03" izz="0.3"/></inertial></link>
+  <link name="femur"/><link name="pad"/>
+  <joint name="free" type="floating"><parent link="tibia"/><child link="femur"/>
+    <origin xyz="0.002 0.05 0.001" rpy="0.1 -0.2 0.05"/></joint>
+  <joint name="slide" type="prismatic"><parent link="femur"/><child link="pad"/>
+    <origin xyz="0 0.01 0.004" rpy="0 0.3 0.1"/><axis xyz="0 0.6 0.8"/><limit lower="-0.01" upper="0.02"/></joint>
+  <kneeopt version="1" fixed="tibia" moving="femur" femur="femur" tibia="tibia" side="right">
+    <bone link="tibia" anterior="0.8660254037844387 0 -0.5" proximal="y" lateral="0.5 0 0.8660254037844387"
+          origin="0.001 0.002 0.003"/>
+    <point name="C" link="femur" xyz="0.01 -0.02 0.03"/>
+    <point name="P" link="tibia" xyz="0.004 0.002 -0.001"/>
+    <point name="F" link="femur" xyz="0.01 0 0.005"/>
+    <point name="T" link="tibia" xyz="0.01 -0.03 0.002"/>
+    <point name="U" link="pad" xyz="-0.02 -0.01 0.01"/>
+    <point name="V" link="tibia" xyz="0.02 -0.01 -0.01"/>
+    <closure name="contact" type="sphere_plane" sphere="C" plane_point="P" radius="0.025" normal="0.1 1 0.2"/>
+    <closure name="fibre" type="distance" point1="F" point2="T" length="0.06"/>
+    <closure name="pair" type="coincident" point1="U" point2="V"/>
+    <probe name="FT" point1="F" point2="T"/>
+    <driver name="ang" type="angle" vertex="F" point1="C" point2="T"/>
+  </kneeopt></robot>"""
+
+
+def _load(path: Path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # files that name no bones say so; not what is tested here
+        return load_mechanism(path)
+
+
+def _numbers_differ(a, b) -> list[str]:
+    """Where two mechanisms of the same structure differ by more than TOL (numbers) or at all (names)."""
+    out = []
+    for n, p in a.parameters.items():
+        if abs(p.value - b.parameters[n].value) > TOL:
+            out.append(f"parameter {n}: {p.value!r} != {b.parameters[n].value!r}")
+    ja, jb = {j.name: j for j in a.joints}, {j.name: j for j in b.joints}
+    assert ja.keys() == jb.keys()
+    for n, j in ja.items():
+        k = jb[n]
+        assert (j.type, j.parent, j.child, j.pivot) == (k.type, k.parent, k.child, k.pivot)
+        for lim in ("lower", "upper"):
+            u, w = getattr(j, lim), getattr(k, lim)
+            assert (u is None) == (w is None), (n, lim)
+            if u is not None and abs(u - w) > TOL:
+                out.append(f"joint {n} {lim}: {u!r} != {w!r}")
+        if np.abs(np.subtract(j.axis, k.axis)).max() > TOL:
+            out.append(f"joint {n} axis: {j.axis} != {k.axis}")
+    for c, d in zip(a.closures, b.closures):
+        assert (c.name, c.kind) == (d.name, d.kind)
+        for (key, v), (key2, w) in zip(c.attrs, d.attrs):
+            assert key == key2
+            if isinstance(v, tuple):
+                if np.abs(np.subtract(v, w)).max() > TOL:
+                    out.append(f"closure {c.name} {key}: {v} != {w}")
+            elif v != w:
+                out.append(f"closure {c.name} {key}: {v} != {w}")
+    an, bn = a.anatomy, b.anatomy
+    assert (an.femur, an.tibia, an.side) == (bn.femur, bn.tibia, bn.side)
+    for bone in ("femur", "tibia"):
+        if np.abs(getattr(an, f"A_{bone}") - getattr(bn, f"A_{bone}")).max() > TOL:
+            out.append(f"{bone} axes differ")
+        if np.abs(getattr(an, f"o_{bone}") - getattr(bn, f"o_{bone}")).max() > TOL:
+            out.append(f"{bone} origin differs")
+    assert [p.name for p in a.points] == [p.name for p in b.points]
+    assert a.probes == b.probes and a.drivers == b.drivers
+    return out
+
+
+def _cases():
+    return {p.relative_to(ROOT).as_posix(): p for p in KNEES}
+
+
+# --------------------------------------------------------------------------- twice is identity
+
+
+@pytest.mark.parametrize("name", list(_cases()))
+def test_mirroring_twice_gives_the_files_numbers(name, tmp_path):
+    mech = _load(_cases()[name])
+    once = mirror_mechanism(mech)
+    assert once.anatomy.side != mech.anatomy.side
+    assert _numbers_differ(mirror_mechanism(once), mech) == []
+    # through the files the command writes (15 significant digits)
+    a, b = tmp_path / "once.urdf", tmp_path / "twice.urdf"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["mirror", str(_cases()[name]), "--out", str(a)]) == 0
+    assert main(["mirror", str(a), "--out", str(b)]) == 0
+    assert load_mechanism(a).anatomy.side == once.anatomy.side
+    assert _numbers_differ(load_mechanism(b), mech) == []
+
+
+def test_tilted_bone_axes_visuals_and_inertia_twice():
+    mech = parse_mechanism(TILTED, "tilted")
+    once = parse_mechanism(mechanism_to_urdf(mirror_mechanism(mech)), "once")
+    assert once.anatomy.side == "left"
+    twice = parse_mechanism(mechanism_to_urdf(mirror_mechanism(once)), "twice")
+    assert _numbers_differ(twice, mech) == []
+    for lk, lk2 in zip(mech.links, twice.links):
+        assert lk.visuals == lk2.visuals or lk.name == "tibia"
+    import xml.etree.ElementTree as ET
+
+    def numbers(xml):
+        return [float(v) for el in ET.fromstring(xml).iter() for k, t in sorted(el.attrib.items())
+                if k in ("xyz", "rpy", "ixx", "ixy", "ixz", "iyy", "iyz", "izz") for v in t.split()]
+
+    tib, tib2 = (next(lk for lk in m.links if lk.name == "tibia").visuals[0] for m in (mech, twice))
+    assert np.abs(np.subtract(numbers(tib), numbers(tib2))).max() < TOL
+
+
+def test_every_closure_kind_has_a_mirror_rule():
+    assert set(CLOSURE_SPECS) == set(MIRRORED_CLOSURE_KINDS), "a closure kind without a mirror rule"
+
+
+# --------------------------------------------------------------------------- the mirror is a mirror
+
+
+def _world_frames(mech, q):
+    kin = Kinematics(mech).update(q, jacobians=False)
+    names = [lk.name for lk in mech.links] + [p.name for p in mech.points]
+    return {n: kin.placement(n) for n in names}
+
+
+@pytest.mark.parametrize("name", [*list(_cases()), "tilted"])
+def test_points_and_frames_are_reflected(name, rng):
+    mech = parse_mechanism(TILTED, "tilted") if name == "tilted" else _load(_cases()[name])
+    mirrored = mirror_mechanism(mech)
+    S = link_reflections(mech)
+    M = S[mech.root_link]  # the reflection of the world (the root link's frame)
+    for _ in range(3):
+        q = random_configuration(mech.model, rng)
+        qm = mirror_configuration(mech, q)
+        a, b = _world_frames(mech, q), _world_frames(mirrored, qm)
+        for n, T in a.items():
+            link = n if n in S else mech.point(n).link
+            Tm = b[n]
+            assert np.abs(Tm[:3, 3] - M @ T[:3, 3]).max() < TOL, n
+            assert np.abs(Tm[:3, :3] - M @ T[:3, :3] @ S[link]).max() < TOL, n
+            assert np.linalg.det(Tm[:3, :3]) == pytest.approx(1.0, abs=1e-12), n
+
+
+def test_tilted_visual_and_inertia_are_reflected():
+    import xml.etree.ElementTree as ET
+
+    from kneeopt.geometry import matrix_from_rpy
+
+    mech = parse_mechanism(TILTED, "tilted")
+    S = link_reflections(mech)["tibia"]
+    el = ET.fromstring(next(lk for lk in mirror_mechanism(mech).links if lk.name == "tibia").visuals[0])
+    o = el.find("visual/origin")
+    xyz = np.array([float(v) for v in o.get("xyz").split()])
+    R = matrix_from_rpy([float(v) for v in o.get("rpy").split()])
+    assert np.abs(xyz - S @ np.array([0.001, -0.2, 0.003])).max() < TOL
+    assert np.abs(R - S @ matrix_from_rpy([0.1, 0.2, 0.3]) @ S).max() < TOL
+    inertia = el.find("inertial/inertia")
+    keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
+    Im = np.array([[float(inertia.get(k)) for k in row] for row in keys])
+    I = np.array([[0.1, 0.01, 0.02], [0.01, 0.2, 0.03], [0.02, 0.03, 0.3]])
+    assert np.abs(Im - S @ I @ S).max() < TOL
+
+
+def test_mesh_of_an_axis_aligned_link_is_scaled_and_of_a_tilted_one_refused():
+    from kneeopt.errors import ModelError
+
+    meshed = TILTED.replace('<box size="0.1 0.2 0.3"/>', '<mesh filename="tibia.stl" scale="1 1 1"/>')
+    aligned = meshed.replace('anterior="0.8660254037844387 0 -0.5" proximal="y" lateral="0.5 0 0.8660254037844387"',
+                             'anterior="x" proximal="y" lateral="z"')
+    m = mirror_mechanism(parse_mechanism(aligned, "aligned"))
+    assert 'scale="1 1 -1"' in next(lk for lk in m.links if lk.name == "tibia").visuals[0]
+    with pytest.raises(ModelError, match="link 'tibia': a mesh cannot be mirrored"):
+        mirror_mechanism(parse_mechanism(meshed, "tilted"))
+
+
+@pytest.mark.parametrize("name", [n for n in _cases() if "crossed" in n or "rrpp" in n or "spherical" in n
+                                  or "two_contact" in n or "feikes" in n])
+def test_a_solved_pose_mirrors_to_a_closed_pose_and_jacobians_match_fd(name, rng):
+    mech = _load(_cases()[name])
+    mirrored = mirror_mechanism(mech)
+    msolver = ClosedLoopSolver(mirrored)
+    driver, values = ("delta", [55.0, 65.0]) if "spherical" in name else ("flexion", [10.0, 40.0])
+    r = sweep(mech, driver, np.radians(values))
+    assert r.feasible.all() and r.residual.max() < 1e-12
+    Qm = np.array([mirror_configuration(mech, q) for q in r.q])
+    assert msolver.closure_residual(Qm).max() < 1e-12
+    np.testing.assert_allclose(ClosedLoopSolver(mirrored, driver).driver_values(Qm), np.radians(values), atol=1e-12)
+    for _ in range(2):
+        qr = random_configuration(mirrored.model, rng)
+        _, J = msolver.evaluate(qr[None], jacobian=True)
+        J_fd = fd_jacobian_on_manifold(lambda x: msolver.evaluate(x[None], jacobian=False)[0][0, :msolver.m],
+                                       mirrored.model, qr)
+        assert np.abs(J[0, :msolver.m] - J_fd).max() < 1e-6 * max(1.0, np.abs(J_fd).max())
+
+
+# --------------------------------------------------------------------------- the anatomy of each side
+
+
+def _zoo_sweeps():
+    return [m for m in catalogue().values() if m.assembles]
+
+
+@pytest.mark.parametrize("model", _zoo_sweeps(), ids=lambda m: m.name)
+def test_mirrored_zoo_knee_swept_gives_the_originals_anatomical_values(model):
+    mech = model.mechanism()
+    mirrored = mirror_mechanism(mech)
+    lo, hi = model.driver_range_deg
+    values = np.radians(np.linspace(lo, hi, 41))
+    r, rm = sweep(mech, model.driver, values), sweep(mirrored, model.driver, values)
+    assert r.feasible.all() and rm.feasible.all()
+    assert rm.residual.max() < 1e-11
+    g, gm = r.motion.grood_suntay(), rm.motion.grood_suntay()
+    assert np.abs(np.degrees(g[:, :3] - gm[:, :3])).max() < DEG_TOL
+    assert np.abs(1e3 * (g[:, 3:] - gm[:, 3:])).max() < MM_TOL
+    # conventions.md: on the other side the formula's beta, gamma and pz change sign, alpha, px, py do not
+    an, anm = mech.anatomy, mirrored.anatomy
+    raw = grood_suntay_from_poses(an.anatomical_poses(r.motion.poses, mech.fixed_link, mech.moving_link))
+    raw_m = grood_suntay_from_poses(anm.anatomical_poses(rm.motion.poses, mirrored.fixed_link, mirrored.moving_link))
+    signs = np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])
+    scale = np.array([180 / np.pi] * 3 + [1e3] * 3)
+    assert np.abs((raw_m - signs * raw) * scale).max() < 1e-9
+    if model.name in ("feikes2003", "sancisi2017", "opensim_rajagopal2016"):  # not planar: the signs are seen
+        assert np.abs(raw[:, [1, 2, 5]] * scale[[1, 2, 5]]).max() > 1.0
+
+
+def test_mechanism_for_side_mirrors_with_one_warning_or_keeps():
+    mech = _load(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        same = mechanism_for_side(mech, "left", "the workspace")
+        other = mechanism_for_side(mech, "right", "the workspace")
+    assert same is mech and other.anatomy.side == "right"
+    mirrored = [w for w in caught if issubclass(w.category, MirrorWarning)]
+    assert len(mirrored) == 1
+    assert "a left knee, and the workspace is a right knee: using the mechanism's mirror" in str(mirrored[0].message)
