@@ -36,7 +36,7 @@ from kneeopt.model import (
     parse_mechanism,
 )
 from kneeopt.model.kinds import CLOSURE_SPECS
-from kneeopt.model.mirror import MIRRORED_CLOSURE_KINDS, link_reflections
+from kneeopt.model.mirror import MIRRORED_CLOSURE_KINDS, link_reflections, parameter_signs
 from kneeopt.zoo import catalogue
 
 KNEES = sorted([*(ROOT / "urdf").glob("*.urdf"), *(ROOT / "data").glob("*.urdf"), *(ROOT / "tests" / "data").glob("*.urdf")])
@@ -157,6 +157,21 @@ def test_tilted_bone_axes_visuals_and_inertia_twice():
 
     tib, tib2 = (next(lk for lk in m.links if lk.name == "tibia").visuals[0] for m in (mech, twice))
     assert np.abs(np.subtract(numbers(tib), numbers(tib2))).max() < TOL
+
+
+@pytest.mark.parametrize("name", [*list(_cases()), "tilted"])
+def test_parameter_signs_say_what_the_mirror_does(name):
+    mech = parse_mechanism(TILTED, "tilted") if name == "tilted" else _load(_cases()[name])
+    mirrored = mirror_mechanism(mech)
+    signs = parameter_signs(mech)
+    assert signs.keys() == mech.parameters.keys()
+    for n, s in signs.items():
+        if s is not None:
+            assert mirrored.value(n) == s * mech.value(n) + 0.0, n
+    if name == "tilted":  # the tibia's reflection mixes its points' coordinates
+        assert signs["p_x"] is None and signs["c_x"] == 1.0
+    else:  # every point of the shipped knees is on a link whose mirror negates one coordinate
+        assert all(signs[n] is not None for p in mech.points for n in p.params)
 
 
 def test_every_closure_kind_has_a_mirror_rule():

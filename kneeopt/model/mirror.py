@@ -63,6 +63,19 @@ def _axis_aligned(M: FloatArray) -> bool:
     return bool(np.all((M == 0.0) | (np.abs(M) == 1.0)))
 
 
+def _diagonal(S: FloatArray) -> bool:
+    return bool(np.array_equal(S, np.diag(np.diag(S))))
+
+
+def _rpy_signs(Sp: FloatArray, Sc: FloatArray) -> list[float | None]:
+    """Signs of roll, pitch, yaw under ``R -> Sp R Sc`` when both are one reflection of one coordinate axis
+    (the angles about the other two axes change sign); None otherwise."""
+    if np.array_equal(Sp, Sc) and _diagonal(Sp) and int(np.sum(np.diag(Sp) < 0)) == 1:
+        k = int(np.argmin(np.diag(Sp)))
+        return [1.0 if i == k else -1.0 for i in range(3)]
+    return [None, None, None]
+
+
 def bone_reflection(A: FloatArray) -> FloatArray:
     """``S_link = A S A^T`` (3, 3): the sagittal reflection in the coordinates of a link whose anatomical
     axes are the columns of ``A`` (3, 3). Exact for axes along the link's coordinate axes."""
@@ -103,13 +116,10 @@ def mirror_rpy(rpy: FloatArray, S_parent: FloatArray, S_child: FloatArray) -> Fl
     """Roll, pitch, yaw [rad] of ``S_parent R(rpy) S_child``. Where both are the same reflection of one
     coordinate axis, the angles about the two other axes change sign, exactly; otherwise through the matrix."""
     rpy = np.asarray(rpy, dtype=float)
-    if np.array_equal(S_parent, S_child) and _axis_aligned(S_parent) and np.array_equal(S_parent, np.diag(np.diag(S_parent))):
-        d = np.diag(S_parent)
-        if int(np.sum(d < 0)) == 1:
-            k = int(np.argmin(d))
-            out = -rpy
-            out[k] = rpy[k]
-            return out + 0.0
+    signs = _rpy_signs(S_parent, S_child)
+    if None not in signs:
+        exact: FloatArray = rpy * np.array(signs, dtype=float) + 0.0
+        return exact
     R = S_parent @ matrix_from_rpy(rpy) @ S_child
     mirrored: FloatArray = rpy_from_matrix(R)
     return mirrored
@@ -176,7 +186,7 @@ def _mirror_link(link: Link, S: FloatArray, source: str | None) -> Link:
     el = ET.fromstring(xml)
     if len(el) == 0:
         return link
-    diagonal = np.array_equal(S, np.diag(np.diag(S)))
+    diagonal = _diagonal(S)
     for part in el:
         if part.tag not in ("visual", "collision", "inertial"):
             continue
@@ -233,6 +243,25 @@ def mirror_mechanism(mech: Mechanism) -> Mechanism:
         parameters=params, source=source, meta=dict(mech.meta), anatomy=_mirror_anatomy(_anatomy(mech), S))
 
 
+def parameter_signs(mech: Mechanism) -> dict[str, float | None]:
+    """``{parameter: +1 or -1}`` where the mirror keeps a parameter or changes its sign, ``None`` where it mixes
+    it with others (a point or origin on a link whose mirror is not a reflection of one coordinate axis).
+    Lengths and radii are kept."""
+    S = link_reflections(mech)
+    out: dict[str, float | None] = {n: 1.0 for n in mech.parameters}
+
+    def signs(M: FloatArray) -> list[float | None]:
+        return [float(v) for v in np.diag(M)] if _diagonal(M) else [None, None, None]
+
+    for p in mech.points:
+        out.update(zip(p.params, signs(S[p.link])))
+    for j in mech.joints:
+        for name, sign in zip(j.origin, signs(S[j.parent]) + _rpy_signs(S[j.parent], S[j.child])):
+            if name is not None:
+                out[name] = sign
+    return out
+
+
 def mirror_configuration(mech: Mechanism, q: FloatArray) -> FloatArray:
     """The configuration (nq,) of ``mirror_mechanism(mech)`` that is the mirror image of ``mech`` at ``q``:
     one-coordinate joints keep their values; a spherical joint's quaternion (x, y, z, w) becomes
@@ -274,4 +303,4 @@ def mechanism_for_side(mech: Mechanism, side: str, data: str) -> Mechanism:
 
 
 __all__ = ["MIRRORED_CLOSURE_KINDS", "MirrorWarning", "SAGITTAL", "bone_reflection", "link_reflections", "mechanism_for_side",
-           "mirror_configuration", "mirror_mechanism", "mirror_rpy"]
+           "mirror_configuration", "mirror_mechanism", "mirror_rpy", "parameter_signs"]

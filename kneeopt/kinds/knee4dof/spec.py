@@ -14,6 +14,7 @@ File format (TOML, mm and degrees; paths relative to the file, or ``shared:REL``
     pattern_offset_mm = [0, 0, 0]                # sto: the pattern in the moving body's frame
     flexion = "theta1"                           # or "jam" (the .sto's own convention), "driver" (the CSV's)
     flexion_offset_deg = 0
+    side = "right"                               # the measured knee (default: see workspace_side)
 
     [placement]
     method = "fit"                               # Eq. 6.10-6.15; or "given"
@@ -43,6 +44,7 @@ if TYPE_CHECKING:
     from ...model import Mechanism
 
 from ...errors import KneeoptError
+from ...geometry import SIDES
 from ...nlp.problem import MultiStart, SolverOptions
 from ..registry import ProblemFileError, Table
 from ..settings import read_multistart, read_solver
@@ -67,6 +69,7 @@ class WorkspaceSpec:
     pattern_offset_mm: tuple[float, ...] = (0.0, 0.0, 0.0)
     flexion: str = "theta1"
     flexion_offset_deg: float = 0.0
+    side: str | None = None
 
 
 @dataclass(frozen=True)
@@ -148,9 +151,40 @@ def read_workspace(t: Table) -> WorkspaceSpec:
             t.fail("pattern_offset_mm", "must hold 3 numbers (x, y, z in the moving body's frame, mm)")
         spec = replace(spec, pattern_offset_mm=tuple(offset))
     spec = replace(spec, flexion=t.get("flexion", str, "theta1", choices=FLEXION_SOURCES),
-                   flexion_offset_deg=t.number("flexion_offset_deg", 0.0))
+                   flexion_offset_deg=t.number("flexion_offset_deg", 0.0),
+                   side=t.get("side", str, None, choices=list(SIDES)))
     t.done()
     return spec
+
+
+def _body_side(body: str) -> str | None:
+    """'right' or 'left' for an OpenSim-style body name ending in ``_r`` or ``_l``, else None."""
+    return {"_r": "right", "_l": "left"}.get(body[-2:].lower()) if len(body) > 2 else None
+
+
+def workspace_side(ws: WorkspaceSpec, mech: Mechanism) -> tuple[str, str]:
+    """The side of the measured knee and how it is known: the key ``side``; for an .sto, the ``_r`` / ``_l``
+    ending both bodies' names share (OpenSim's naming); for a CSV, its ``# side=`` line; a synthetic workspace
+    is the thesis's knee, a left one. Otherwise the mechanism's side, said to be assumed."""
+    if ws.side is not None:
+        return ws.side, "key 'workspace.side'"
+    if ws.format == "synthetic":
+        return "left", "a synthetic workspace of the thesis's (left) knee"
+    if ws.format == "sto":
+        body_side = _body_side(ws.fixed_body)
+        if body_side is not None and body_side == _body_side(ws.moving_body):
+            return body_side, f"the bodies {ws.fixed_body}, {ws.moving_body}"
+    elif ws.file is not None:
+        from ...motion import Motion
+
+        try:
+            anatomy = Motion.from_csv(ws.file).anatomy
+        except KneeoptError:
+            anatomy = None  # the workspace reader says what is wrong with the file
+        if anatomy is not None and anatomy.declared:
+            return anatomy.side, f"the '# side={anatomy.side}' line of {ws.file}"
+    assert mech.anatomy is not None  # Mechanism.__post_init__ sets it
+    return mech.anatomy.side, "assumed"
 
 
 def read_placement(t: Table) -> PlacementSpec:
@@ -200,11 +234,32 @@ def read_adjustment(t: Table, workspace: WorkspaceSpec) -> AdjustmentSpec:
     return spec
 
 
+def mechanism_of_workspace_side(mech: Mechanism, ws: WorkspaceSpec, source: Path) -> Mechanism:
+    """The mechanism, or its mirror (one warning line) where the workspace is a knee of the other side;
+    a workspace whose side is not known is taken to be the mechanism's, with one warning line."""
+    import warnings
+
+    from ...model import MirrorWarning, mechanism_for_side
+
+    side, how = workspace_side(ws, mech)
+    if how == "assumed":
+        warnings.warn(f"{source}: the workspace does not say which knee it is: taken to be the mechanism's "
+                      f"({side}); say so with [workspace] side = \"right\" or \"left\"", MirrorWarning, stacklevel=3)
+        return mech
+    what = f"the workspace ({how})"
+    try:
+        return mechanism_for_side(mech, side, what)
+    except KneeoptError as exc:
+        raise ProblemFileError(f"{source}: key 'mechanism': {what} is a {side} knee and the mechanism cannot be "
+                               f"mirrored: {exc}") from None
+
+
 def load_knee4dof_table(t: Table, source: Path) -> Knee4DofSpec:
     """Read and validate a 'knee4dof' problem file (called by the registry), one table at a time."""
     name: str = t.get("name", str, Path(source).stem)
     mech = read_mechanism(t, source)
     workspace = read_workspace(t.table("workspace", required=True))
+    mech = mechanism_of_workspace_side(mech, workspace, source)
     placement = read_placement(t.table("placement", required=True))
     closest = read_closest(t.table("closest"))
     adjustment = read_adjustment(t.table("adjustment"), workspace)
