@@ -221,8 +221,8 @@ def test_tilted_visual_and_inertia_are_reflected():
     inertia = el.find("inertial/inertia")
     keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
     Im = np.array([[float(inertia.get(k)) for k in row] for row in keys])
-    I = np.array([[0.1, 0.01, 0.02], [0.01, 0.2, 0.03], [0.02, 0.03, 0.3]])
-    assert np.abs(Im - S @ I @ S).max() < TOL
+    inertia_matrix = np.array([[0.1, 0.01, 0.02], [0.01, 0.2, 0.03], [0.02, 0.03, 0.3]])
+    assert np.abs(Im - S @ inertia_matrix @ S).max() < TOL
 
 
 def test_mesh_of_an_axis_aligned_link_is_scaled_and_of_a_tilted_one_refused():

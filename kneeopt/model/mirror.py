@@ -200,8 +200,8 @@ def _mirror_link(link: Link, S: FloatArray, source: str | None) -> Link:
         inertia = part.find("inertia")
         if inertia is not None:
             keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
-            I = np.array([[float(inertia.get(k, "0")) for k in row] for row in keys])
-            Im = S @ I @ S
+            inertia_matrix = np.array([[float(inertia.get(k, "0")) for k in row] for row in keys])
+            Im = S @ inertia_matrix @ S
             for (i, k) in ((0, "ixx"), (1, "iyy"), (2, "izz")):
                 inertia.set(k, format(float(Im[i, i]) + 0.0, ".17g"))
             for (i, m, k) in ((0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
@@ -277,7 +277,15 @@ def mirror_configuration(mech: Mechanism, q: FloatArray) -> FloatArray:
             out[i:i + 3] = Sc @ out[i:i + 3]
             i += 3
         out[i:i + 3] = -(Sc @ out[i:i + 3])
-    return out + 0.0
+    mirrored: FloatArray = out + 0.0
+    return mirrored
+
+
+def side_of_bodies(*names: str) -> str | None:
+    """'right' or 'left' where every name ends in OpenSim's ``_r`` or ``_l`` alike, else None."""
+    sides = {{"_r": "right", "_l": "left"}.get(n[-2:].lower()) if len(n) > 2 else None for n in names}
+    side = sides.pop() if len(sides) == 1 else None
+    return side
 
 
 def mechanism_for_side(mech: Mechanism, side: str, data: str) -> Mechanism:
@@ -303,4 +311,4 @@ def mechanism_for_side(mech: Mechanism, side: str, data: str) -> Mechanism:
 
 
 __all__ = ["MIRRORED_CLOSURE_KINDS", "MirrorWarning", "SAGITTAL", "bone_reflection", "link_reflections", "mechanism_for_side",
-           "mirror_configuration", "mirror_mechanism", "mirror_rpy", "parameter_signs"]
+           "mirror_configuration", "mirror_mechanism", "mirror_rpy", "parameter_signs", "side_of_bodies"]

@@ -19,6 +19,7 @@ data folder)::
     # table = "shared:walker1988/walker1988_polynomials_evaluated.csv"  # ... or any CSV table
     # sto = "shared:jam/dynamic_mri_passive_body_transformations.sto"   # ... or an OpenSim .sto of body
     # femur_body = "femur_distal_r"; tibia_body = "tibia_proximal_r"      #     transforms (ISB-like frames)
+    # side = "right"                  # the measured knee (see reference_side); a mechanism of the other side is mirrored
     # [reference.columns]             # with its columns mapped (missing translations are 0)
     # alpha_deg = "flexion_deg"; beta_deg = "..."; gamma_deg = "..."; px_mm = "..."; py_mm = "..."; pz_mm = "..."
     flexion_deg = [0, 10, 20]         # optional: the reference poses to use, by alpha
@@ -216,7 +217,20 @@ def read_initial_values(parameters: Table, mech: Mechanism) -> Mechanism:
     return mech.with_parameters(values_mm, display=True)
 
 
-def read_free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
+def _mirrored_bounds(t: Table, name: str, lo: float, hi: float, signs: dict[str, float | None] | None) -> tuple[float, float]:
+    """Bounds written for the mechanism file's side, on its mirror (``signs``: :func:`parameter_signs`)."""
+    if signs is None:
+        return lo, hi
+    s = signs[name]
+    if s is None:
+        t.fail(f"bounds_mm.{name}", f"the mechanism is mirrored to the reference's side and its mirror mixes '{name}' "
+                                    f"with other coordinates: give plus_minus_mm instead")
+    return (-hi, -lo) if s < 0 else (lo, hi)
+
+
+def read_free_parameters(t: Table, mech: Mechanism, signs: dict[str, float | None] | None = None) -> list[FreeParameter]:
+    """The ``[parameters]`` table's free parameters and bounds (``signs``: the mechanism is the mirror of the
+    file's, and bounds given per parameter are the file's side's)."""
     names: list[str] = t.require("free", list)
     valid = mech.parameter_names
     if not names:
@@ -245,7 +259,7 @@ def read_free_parameters(t: Table, mech: Mechanism) -> list[FreeParameter]:
             b = bounds_table.numbers(n)
             if len(b) != 2:
                 bounds_table.fail(n, f"must be [lower, upper] in {p.display_unit}, got {b}")
-            lo, hi = b
+            lo, hi = _mirrored_bounds(bounds_table, n, b[0], b[1], signs)
         elif pm is not None:
             lo, hi = x0 - pm, x0 + pm
         else:
@@ -342,6 +356,58 @@ def _sto_reference(path: Path, femur: str, tibia: str, mech: Mechanism) -> Motio
                   anatomy=Anatomy(femur, tibia, mech.anatomy.side if mech.anatomy is not None else "right"))
 
 
+def reference_side(t: Table, mech: Mechanism) -> tuple[str | None, str]:
+    """The side of the reference's knee and how it is known: the key ``side``; for an .sto, the ``_r`` / ``_l``
+    ending both bodies' names share; for a motion CSV, its ``# side=`` line. None for anatomical values with no
+    side (a table, a motion CSV without anatomy): they mean the same on either side. An .sto whose side is
+    not known is taken to be the mechanism's ("assumed")."""
+    from ...geometry import SIDES
+    from ...model.mirror import side_of_bodies
+
+    side = t.get("side", str, None, choices=list(SIDES))
+    if side is not None:
+        return side, "key 'reference.side'"
+    if "sto" in t:
+        bodies = [str(t.data.get(k, "")) for k in ("femur_body", "tibia_body")]
+        body_side = side_of_bodies(*bodies)
+        if body_side is not None:
+            return body_side, f"the bodies {bodies[0]}, {bodies[1]}"
+        assert mech.anatomy is not None  # Mechanism.__post_init__ sets it
+        return mech.anatomy.side, "assumed"
+    if "motion" in t:
+        try:
+            anatomy = Motion.from_csv(t.path_value("motion")).anatomy
+        except KneeoptError:
+            anatomy = None  # the reader of the reference says what is wrong with it
+        if anatomy is not None and anatomy.declared:
+            return anatomy.side, f"the '# side={anatomy.side}' line of the motion"
+    return None, "anatomical values"
+
+
+def mechanism_of_reference_side(t: Table, mech: Mechanism, source: Path) -> tuple[Mechanism, dict[str, float | None] | None]:
+    """The mechanism, or its mirror (one warning line) where the reference is a knee of the other side, and
+    then the signs of its parameters under the mirror (:func:`~kneeopt.model.mirror.parameter_signs`)."""
+    import warnings
+
+    from ...model import MirrorWarning, mechanism_for_side
+    from ...model.mirror import parameter_signs
+
+    side, how = reference_side(t, mech)
+    if side is None:
+        return mech, None
+    if how == "assumed":
+        warnings.warn(f"{source}: the reference .sto does not say which knee it is: its frames are taken to be a "
+                      f"{side} knee's, the mechanism's; say so with [reference] side = \"right\" or \"left\"",
+                      MirrorWarning, stacklevel=3)
+        return mech, None
+    try:
+        mirrored = mechanism_for_side(mech, side, f"the reference ({how})")
+    except KneeoptError as exc:
+        raise ProblemFileError(f"{source}: key 'mechanism': the reference is a {side} knee and the mechanism cannot "
+                               f"be mirrored: {exc}") from None
+    return mirrored, (None if mirrored is mech else parameter_signs(mech))
+
+
 def read_reference(t: Table, mech: Mechanism) -> ReferenceSpec:
     """The ``[reference]`` table: motion, poses used, translation offset (``fixed`` or ``free``) and its bound."""
     motion, notes = _reference_motion(t, mech)
@@ -373,8 +439,10 @@ def read_objective(t: Table, driver: str) -> ObjectiveSpec:
     return ObjectiveSpec(weights, normalise, regularisation)
 
 
-def read_compare(t: Table, source: Path) -> tuple[dict[str, float] | None, str]:
-    """The optional ``[compare]`` table: a known parameter set ``{name: mm}`` and its label."""
+def read_compare(t: Table, source: Path,
+                 signs: dict[str, float | None] | None = None) -> tuple[dict[str, float] | None, str]:
+    """The optional ``[compare]`` table: a known parameter set ``{name: mm}`` (of the mechanism file's side:
+    mirrored with ``signs`` where the mechanism is) and its label."""
     if "compare" not in t:
         return None, ""
     compare = t.table("compare")
@@ -385,7 +453,13 @@ def read_compare(t: Table, source: Path) -> tuple[dict[str, float] | None, str]:
     except DataError as exc:
         raise ProblemFileError(f"{source}: key 'compare.table': {exc}") from None
     compare.done()
-    return values, f"{path.name}:{column}"
+    if signs is not None:
+        mixed = [n for n in values if n in signs and signs[n] is None]
+        if mixed:
+            compare.fail("table", f"the mechanism is mirrored to the reference's side and its mirror mixes "
+                                  f"{', '.join(mixed)} with other coordinates; the known set cannot be compared")
+        values = {n: v * (signs.get(n) or 1.0) for n, v in values.items()}
+    return values, f"{path.name}:{column} (mirrored)" if signs is not None else f"{path.name}:{column}"
 
 
 def read_notes(t: Table) -> dict[str, str]:
@@ -402,12 +476,14 @@ def load_estimation_table(t: Table, source: Path) -> EstimationSpec:
     driver = read_driver(t, mech)
     parameters = t.table("parameters", required=True)
     mech = read_initial_values(parameters, mech)
-    free = read_free_parameters(parameters, mech)
-    reference = read_reference(t.table("reference", required=True), mech)
+    reference_table = t.table("reference", required=True)
+    mech, signs = mechanism_of_reference_side(reference_table, mech, source)
+    free = read_free_parameters(parameters, mech, signs)
+    reference = read_reference(reference_table, mech)
     objective = read_objective(t.table("objective"), driver)
     options = read_solver(t.table("solver"))
     multistart = read_multistart(t.table("multistart"))
-    compare, label = read_compare(t, source)
+    compare, label = read_compare(t, source, signs)
     notes: dict[str, object] = dict(reference.notes)
     notes.update(read_notes(t))
     parameters.done()

@@ -157,11 +157,6 @@ def read_workspace(t: Table) -> WorkspaceSpec:
     return spec
 
 
-def _body_side(body: str) -> str | None:
-    """'right' or 'left' for an OpenSim-style body name ending in ``_r`` or ``_l``, else None."""
-    return {"_r": "right", "_l": "left"}.get(body[-2:].lower()) if len(body) > 2 else None
-
-
 def workspace_side(ws: WorkspaceSpec, mech: Mechanism) -> tuple[str, str]:
     """The side of the measured knee and how it is known: the key ``side``; for an .sto, the ``_r`` / ``_l``
     ending both bodies' names share (OpenSim's naming); for a CSV, its ``# side=`` line; a synthetic workspace
@@ -171,8 +166,10 @@ def workspace_side(ws: WorkspaceSpec, mech: Mechanism) -> tuple[str, str]:
     if ws.format == "synthetic":
         return "left", "a synthetic workspace of the thesis's (left) knee"
     if ws.format == "sto":
-        body_side = _body_side(ws.fixed_body)
-        if body_side is not None and body_side == _body_side(ws.moving_body):
+        from ...model.mirror import side_of_bodies
+
+        body_side = side_of_bodies(ws.fixed_body, ws.moving_body)
+        if body_side is not None:
             return body_side, f"the bodies {ws.fixed_body}, {ws.moving_body}"
     elif ws.file is not None:
         from ...motion import Motion
