@@ -297,3 +297,120 @@ def test_mechanism_for_side_mirrors_with_one_warning_or_keeps():
     mirrored = [w for w in caught if issubclass(w.category, MirrorWarning)]
     assert len(mirrored) == 1
     assert "a left knee, and the workspace is a right knee: using the mechanism's mirror" in str(mirrored[0].message)
+
+
+# --------------------------------------------------------------------------- problems and the leg use the mirror
+
+
+def test_the_leg_of_the_other_side_gets_the_knees_mirror():
+    """The markers kind's knee on a leg of the other side: mirrored (one warning line), and the calibration
+    that refuses a knee of the other side then takes it."""
+    from types import SimpleNamespace
+
+    from kneeopt.errors import DataError
+    from kneeopt.kinds.markers.calibrate import calibrate
+    from kneeopt.kinds.markers.kind import load_knee
+    from kneeopt.kinds.markers.synthetic import synthetic_marker_set, synthetic_static
+
+    rrpp = ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf"
+    spec = SimpleNamespace(knee=rrpp, marker_set=SimpleNamespace(side="right", source="right.toml"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        text, knee = load_knee(spec)
+    assert [str(w.message) for w in caught if issubclass(w.category, MirrorWarning)] == [
+        f"{rrpp}: a left knee, and the leg of right.toml is a right knee: using the mechanism's mirror through its "
+        "sagittal plane (a right knee; `kneeopt mirror` writes it)"]
+    assert knee.anatomy.side == "right" and parse_mechanism(text, "again").anatomy.side == "right"
+    ms, static = synthetic_marker_set("right"), synthetic_static(side="right")
+    with pytest.raises(DataError, match="is a left knee, but the leg"):
+        calibrate(static, ms, _load(rrpp))
+    cal = calibrate(static, ms, knee)
+    assert np.isfinite(cal.static_knee).all()
+    # a knee of the leg's side is kept as it is
+    spec_left = SimpleNamespace(knee=rrpp, marker_set=SimpleNamespace(side="left", source="left.toml"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MirrorWarning)
+        text_left, knee_left = load_knee(spec_left)
+    assert text_left == rrpp.read_text() and knee_left.anatomy.side == "left"
+
+
+def _knee4dof_problem(tmp_path, side_line: str, fixed="femur_distal_r", moving="tibia_proximal_r") -> Path:
+    text = (ROOT / "problems" / "arredondo2019_mri.toml").read_text().replace('"../urdf/', f'"{ROOT}/urdf/')
+    text = text.replace('side = "right"\n', side_line)
+    text = text.replace('fixed_body = "femur_distal_r"', f'fixed_body = "{fixed}"')
+    text = text.replace('moving_body = "tibia_proximal_r"', f'moving_body = "{moving}"')
+    text = text.replace('file = "shared:', 'file = "/nonexistent/shared/')  # loaded only, not run
+    p = tmp_path / "problem.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("side_line, fixed, want, mirrored", [
+    ('side = "right"\n', "femur_distal_r", "right", True),
+    ('side = "left"\n', "femur_distal_r", "left", False),
+    ("", "femur_distal_r", "right", True),  # the bodies' _r
+    ("", "femur_distal", "left", None),  # unknown: the mechanism's, said so
+])
+def test_knee4dof_problem_uses_the_mirror_for_a_workspace_of_the_other_side(tmp_path, side_line, fixed, want, mirrored):
+    from kneeopt.kinds.knee4dof.model import insertions_of
+    from kneeopt.kinds.registry import load_problem
+
+    path = _knee4dof_problem(tmp_path, side_line, fixed, "tibia_proximal" if fixed == "femur_distal" else "tibia_proximal_r")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            spec = load_problem(path).spec
+        except Exception as exc:  # the workspace file is read at run time only
+            pytest.fail(f"the problem did not load: {exc}")
+    lines = [str(w.message) for w in caught if issubclass(w.category, MirrorWarning)]
+    assert len(lines) == (0 if mirrored is False else 1), lines
+    assert spec.mechanism.anatomy.side == want
+    start = insertions_of(_load(ROOT / "urdf" / "arredondo2019_rrpp_4sps.urdf"))
+    z = insertions_of(spec.mechanism).femur["LCL"][2]
+    if mirrored:
+        assert "using the mechanism's mirror" in lines[0] and z == -start.femur["LCL"][2]
+    else:
+        assert z == start.femur["LCL"][2]
+    if mirrored is None:
+        assert "the workspace does not say which knee it is: taken to be the mechanism's (left)" in lines[0]
+
+
+def test_estimation_problem_mirrors_for_a_reference_of_the_other_side(tmp_path):
+    """A right knee's problem given a left knee's reference motion: the mechanism is mirrored, the bounds and the
+    compared set with it."""
+    from kneeopt.kinds.registry import load_problem
+
+    src = (ROOT / "problems" / "ciszkiewicz2014_estimate20.toml").read_text().replace('"../', f'"{ROOT}/')
+    ref = (ROOT / "data" / "ciszkiewicz2014_reference20.csv").read_text()
+    assert "# femur=" not in ref  # an older motion: anatomical values with no side
+    right = load_problem(_write(tmp_path / "right.toml", src)).spec
+    from kneeopt import Motion
+    from kneeopt.geometry import Anatomy
+
+    older = Motion.from_csv(ROOT / "data" / "ciszkiewicz2014_reference20.csv")
+    gs = older.grood_suntay()
+    left = Motion.from_grood_suntay(gs[:, :3], gs[:, 3:], fixed_frame="tibia", moving_frame="femur",
+                                    anatomy=Anatomy("femur", "tibia", "left"), driver=older.driver,
+                                    driver_name=older.driver_name, driver_unit=older.driver_unit)
+    left.to_csv(tmp_path / "left.csv")
+    left_ref = (tmp_path / "left.csv").read_text()
+    assert "# side=left" in left_ref
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mirrored = load_problem(_write(tmp_path / "left.toml", src.replace(
+            f'"{ROOT}/data/ciszkiewicz2014_reference20.csv"', f'"{_write(tmp_path / "left.csv", left_ref)}"'))).spec
+    assert [w for w in caught if issubclass(w.category, MirrorWarning)]
+    assert right.mechanism.anatomy.side == "right" and mirrored.mechanism.anatomy.side == "left"
+    for fa, fb in zip(right.free, mirrored.free):
+        va, vb = right.mechanism.value(fa.name), mirrored.mechanism.value(fb.name)
+        if fa.name.endswith("_z"):
+            assert vb == -va and (fb.lower, fb.upper) == pytest.approx((-fa.upper, -fa.lower), abs=1e-15)
+        else:
+            assert vb == va and (fb.lower, fb.upper) == pytest.approx((fa.lower, fa.upper), abs=1e-15)
+    for n, v in right.compare.items():
+        assert mirrored.compare[n] == (-v if n.endswith("_z") else v)
+
+
+def _write(p: Path, text: str) -> str:
+    p.write_text(text)
+    return str(p)

@@ -146,6 +146,20 @@ def knee_anatomy(mech: Mechanism) -> Anatomy:
     return mech.anatomy
 
 
+def knee_of_side(knee_text: str, knee: Mechanism, side: str, leg: str) -> tuple[str, Mechanism]:
+    """The knee's file text and mechanism for a leg of ``side``: as given when the knee is of that side, else
+    its mirror (:func:`kneeopt.model.mirror.mechanism_for_side`, one warning line saying so); ``leg`` names the
+    leg for the message. A knee that cannot be mirrored is refused (ModelError, naming the element)."""
+    from ..model.mirror import mechanism_for_side
+    from ..model.urdf import mechanism_to_urdf, parse_mechanism
+
+    mirrored = mechanism_for_side(knee, side, leg)
+    if mirrored is knee:
+        return knee_text, knee
+    text = mechanism_to_urdf(mirrored)
+    return text, parse_mechanism(text, str(mirrored.source))
+
+
 def hinge_knee_text(name: str = "hinge_knee", side: str = "right") -> str:
     """A hinge knee of ``side``: the femur turns on the tibia about the tibia frame's z axis (to the subject's
     right) through the origin; the joint angle is the Grood-Suntay flexion on either side."""
@@ -158,5 +172,5 @@ def hinge_knee_text(name: str = "hinge_knee", side: str = "right") -> str:
             '</robot>\n')
 
 
-__all__ = ["GROUND", "LegGeometry", "ROOT_JOINT", "hinge_knee_text", "knee_anatomy", "leg_urdf",
+__all__ = ["GROUND", "LegGeometry", "ROOT_JOINT", "hinge_knee_text", "knee_anatomy", "knee_of_side", "leg_urdf",
            "marker_parameter_prefix"]

@@ -86,7 +86,7 @@ def calibrate(static: MarkerTrial, ms: MarkerSet, knee: Mechanism, frames: tuple
     knee_side = knee_anatomy(knee).side
     if knee_side != side:
         raise DataError(f"{knee.source}: the knee mechanism is a {knee_side} knee, but the leg of {ms.source} is the "
-                        f"{side} one; give a {side} knee (a mirrored mechanism)")
+                        f"{side} one; give a {side} knee (`kneeopt mirror` writes the mirrored mechanism)")
 
     def lm(role: str) -> FloatArray:
         return _landmark(ms, mean, role, src)

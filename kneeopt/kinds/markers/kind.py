@@ -20,7 +20,7 @@ import numpy as np
 
 from ...files import atomic_write_json, atomic_write_text
 from ...io.markers import MarkerTrial, read_markers
-from ...leg.build import hinge_knee_text, leg_urdf
+from ...leg.build import hinge_knee_text, knee_of_side, leg_urdf
 from ...model.mechanism import Mechanism
 from ...model.urdf import parse_mechanism
 from ...motion import Motion
@@ -78,12 +78,14 @@ def read_trials(spec: MarkersSpec) -> tuple[MarkerTrial, MarkerTrial]:
 
 
 def load_knee(spec: MarkersSpec) -> tuple[str, Mechanism]:
-    """The knee mechanism's text and the mechanism."""
+    """The knee mechanism's text and the mechanism, mirrored (one warning line) where it is a knee of the
+    other side than the marker set's leg."""
     from ...files import read_text
 
     text = hinge_knee_text(side=spec.marker_set.side) if spec.knee == "hinge" else read_text(spec.knee,
                                                                                               "knee mechanism")
-    return text, parse_mechanism(text, "hinge" if spec.knee == "hinge" else spec.knee)
+    knee = parse_mechanism(text, "hinge" if spec.knee == "hinge" else spec.knee)
+    return knee_of_side(text, knee, spec.marker_set.side, f"the leg of {spec.marker_set.source}")
 
 
 def scale_knee(knee: Mechanism, factor: float) -> tuple[str, Mechanism]:
