@@ -159,8 +159,15 @@ def _mirror_closure(c: Closure, mech: Mechanism, S: dict[str, FloatArray]) -> Cl
                      "coincident, distance, sphere_plane, coupling", source=mech.source)
 
 
-def _floats(text: str | None, default: str) -> FloatArray:
-    return np.array([float(v) for v in (text or default).split()])
+def _floats(text: str | None, default: str, what: str) -> FloatArray:
+    """Three finite numbers of a link element's attribute (``what`` names it for the message)."""
+    try:
+        v = np.array([float(x) for x in (text or default).split()])
+    except ValueError:
+        v = np.array([])
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise ValueError(f"{what}='{text}' is not three finite numbers")
+    return v
 
 
 def _text(v: FloatArray) -> str:
@@ -172,40 +179,50 @@ def _mirror_origin_element(el: ET.Element, S: FloatArray) -> None:
     o = el.find("origin")
     if o is None:
         return
-    xyz, rpy = _floats(o.get("xyz"), "0 0 0"), _floats(o.get("rpy"), "0 0 0")
+    xyz = _floats(o.get("xyz"), "0 0 0", f"<{el.tag}> origin xyz")
+    rpy = _floats(o.get("rpy"), "0 0 0", f"<{el.tag}> origin rpy")
     o.set("xyz", _text(S @ xyz))
     o.set("rpy", _text(mirror_rpy(rpy, S, S)))
 
 
+def _mirror_inertia(inertia: ET.Element, S: FloatArray) -> None:
+    """An ``<inertia ixx= ...>`` mirrored in place: ``I -> S I S``."""
+    keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
+    rows = [_floats(" ".join(inertia.get(k, "0") for k in row), "", "<inertia>") for row in keys]
+    Im = S @ np.array(rows) @ S
+    for i, m, k in ((0, 0, "ixx"), (1, 1, "iyy"), (2, 2, "izz"), (0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
+        inertia.set(k, format(float(Im[i, m]) + 0.0, ".17g"))
+
+
+def _mirror_part(part: ET.Element, S: FloatArray, link: str, source: str | None) -> None:
+    """A ``<visual>``, ``<collision>`` or ``<inertial>`` mirrored in place: its origin, a mesh's scale
+    (-1 along the mirrored axis), an inertia tensor. ValueError for numbers that are not three."""
+    _mirror_origin_element(part, S)
+    for mesh in part.iter("mesh"):
+        if not _diagonal(S):
+            raise ModelError(f"link '{link}': a mesh cannot be mirrored through a plane that is not a coordinate "
+                             "plane of its link frame (URDF scales a mesh along its own axes only)", source=source)
+        mesh.set("scale", _text(_floats(mesh.get("scale"), "1 1 1", "<mesh> scale") * np.diag(S)))
+    inertia = part.find("inertia")
+    if inertia is not None:
+        _mirror_inertia(inertia, S)
+
+
 def _mirror_link(link: Link, S: FloatArray, source: str | None) -> Link:
-    """A link whose ``<visual>``, ``<collision>`` and ``<inertial>`` are mirrored (meshes by a scale of -1
-    along the mirrored axis); a link without them is kept as it is."""
+    """A link whose ``<visual>``, ``<collision>`` and ``<inertial>`` are mirrored; a link without them is
+    kept as it is."""
     xml = link.visuals[0] if link.visuals else None
     if not isinstance(xml, str):
         return link
     el = ET.fromstring(xml)
     if len(el) == 0:
         return link
-    diagonal = _diagonal(S)
     for part in el:
-        if part.tag not in ("visual", "collision", "inertial"):
-            continue
-        _mirror_origin_element(part, S)
-        for mesh in part.iter("mesh"):
-            if not diagonal:
-                raise ModelError(f"link '{link.name}': a mesh cannot be mirrored through a plane that is not a "
-                                 "coordinate plane of its link frame (URDF scales a mesh along its own axes only)",
-                                 source=source)
-            mesh.set("scale", _text(_floats(mesh.get("scale"), "1 1 1") * np.diag(S)))
-        inertia = part.find("inertia")
-        if inertia is not None:
-            keys = (("ixx", "ixy", "ixz"), ("ixy", "iyy", "iyz"), ("ixz", "iyz", "izz"))
-            inertia_matrix = np.array([[float(inertia.get(k, "0")) for k in row] for row in keys])
-            Im = S @ inertia_matrix @ S
-            for (i, k) in ((0, "ixx"), (1, "iyy"), (2, "izz")):
-                inertia.set(k, format(float(Im[i, i]) + 0.0, ".17g"))
-            for (i, m, k) in ((0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
-                inertia.set(k, format(float(Im[i, m]) + 0.0, ".17g"))
+        if part.tag in ("visual", "collision", "inertial"):
+            try:
+                _mirror_part(part, S, link.name, source)
+            except ValueError as exc:
+                raise ModelError(f"link '{link.name}': {exc}", source=source) from None
     return replace(link, visuals=(ET.tostring(el, encoding="unicode"),))
 
 
