@@ -330,7 +330,8 @@ def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     if c < -1 + 1e-12:  # opposite: turn by pi about any axis normal to u
         a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
         a /= np.linalg.norm(a)
-        return 2 * np.outer(a, a) - np.eye(3)
+        half_turn: np.ndarray = 2 * np.outer(a, a) - np.eye(3)
+        return half_turn
     K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
     R: np.ndarray = np.eye(3) + K + K @ K / (1 + c)
     return R
