@@ -229,19 +229,10 @@ def flexion_per_pose(spec: Knee4DofSpec, workspace: WorkspacePoses, q_nlp: np.nd
     src = spec.workspace.flexion
     offset = spec.workspace.flexion_offset_deg * DEG
     if src == "theta1":
-<<<<<<< HEAD
         return np.asarray(q_nlp[:, 0] + offset, float)
     if workspace.flexion is None:
         raise ProblemFileError(f"{spec.source}: key 'workspace.flexion': '{src}' needs a measured flexion")
     return np.asarray(workspace.flexion + offset, float)
-=======
-        reached: np.ndarray = q_nlp[:, 0] + offset
-        return reached
-    if workspace.flexion is None:
-        raise ProblemFileError(f"{spec.source}: key 'workspace.flexion': '{src}' needs a measured flexion")
-    measured: np.ndarray = workspace.flexion + offset
-    return measured
->>>>>>> i-mirror
 
 
 def prescribed_lengths(spec: Knee4DofSpec, workspace: WorkspacePoses, flexion: np.ndarray) -> dict[str, np.ndarray]:
