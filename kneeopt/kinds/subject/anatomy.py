@@ -72,22 +72,30 @@ def contact_regions(gap: ArticularGap, poses: npt.ArrayLike, distance: float = C
                     ) -> list[ContactRegion]:
     """The contact region of each compartment: the vertices of either sheet within ``distance`` [m] of the other
     at any of ``poses`` (n, 4, 4), femoral ones in the femur frame, tibial ones in the tibia frame."""
+    return contact_regions_by_size(gap, poses, [distance])[distance]
+
+
+def contact_regions_by_size(gap: ArticularGap, poses: npt.ArrayLike, distances: Sequence[float]
+                            ) -> dict[float, list[ContactRegion]]:
+    """:func:`contact_regions` for several distances [m] at once (one pass over the poses)."""
     P = np.asarray(poses, float)
     if P.ndim != 3 or P.shape[1:] != (4, 4) or len(P) == 0:
         raise DataError(f"contact regions need poses of shape (n, 4, 4), n >= 1, not {P.shape}")
-    out = []
+    if not distances or min(distances) <= 0:
+        raise DataError(f"contact distances must be positive, not {list(distances)}")
+    bound = max(distances) + gap.reach
+    nearest: dict[str, tuple[FloatArray, FloatArray]] = {}
     for name in COMPARTMENTS:
-        t_pts = gap.tibia_part(name)
-        f_pts = gap.femur_part(name)
-        t_near = np.zeros(len(t_pts), bool)
-        f_near = np.zeros(len(f_pts), bool)
-        bound = distance + gap.reach
-        for T in P:
-            with np.errstate(invalid="ignore"):
-                t_near |= np.abs(gap.signed_distances(T, t_pts, bound)) <= distance
-                f_near |= np.abs(gap.femoral_signed_distances(T, f_pts, bound)) <= distance
-        out.append(ContactRegion(name, distance, f_pts[f_near], t_pts[t_near]))
-    return out
+        t_pts, f_pts = gap.tibia_part(name), gap.femur_part(name)
+        t_min = np.full(len(t_pts), np.inf)
+        f_min = np.full(len(f_pts), np.inf)
+        for T in P:  # the least |distance| of each vertex to the other sheet over the poses
+            t_min = np.fmin(t_min, np.abs(gap.signed_distances(T, t_pts, bound)))
+            f_min = np.fmin(f_min, np.abs(gap.femoral_signed_distances(T, f_pts, bound)))
+        nearest[name] = (f_min, t_min)
+    return {d: [ContactRegion(name, d, gap.femur_part(name)[nearest[name][0] <= d],
+                              gap.tibia_part(name)[nearest[name][1] <= d]) for name in COMPARTMENTS]
+            for d in distances}
 
 
 def fit_compartment(region: ContactRegion, proximal: npt.ArrayLike = (0.0, 1.0, 0.0)) -> CompartmentFit:

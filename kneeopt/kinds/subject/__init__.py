@@ -1,0 +1,1 @@
+"""'subject': one person's knee built from her bones, cartilage and ligaments (docs/subject.md)."""
