@@ -103,13 +103,23 @@ class Surface:
 def _load_trimesh(path: Path) -> tuple[FloatArray, IntArray, bool]:
     import trimesh  # lazily: only mesh readers need it
 
-    try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
+    try:  # unprocessed first, so that a damaged vertex is seen rather than dropped
+        raw = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types on damaged files
         raise DataError(f"{path}: not a readable {path.suffix[1:].upper()} mesh ({type(exc).__name__}: {exc})") from None
-    vertices = np.asarray(getattr(mesh, "vertices", np.empty((0, 3))), float)
-    faces = np.asarray(getattr(mesh, "faces", np.empty((0, 3))), np.int64)
-    closed = bool(getattr(mesh, "is_watertight", False)) if len(faces) else False
+    vertices = np.asarray(getattr(raw, "vertices", np.empty((0, 3))), float).reshape(-1, 3)
+    faces = np.asarray(getattr(raw, "faces", np.empty((0, 3))), np.int64).reshape(-1, 3)
+    if len(faces) == 0 or len(vertices) < 3:
+        raise DataError(f"{path}: the mesh has no triangles")
+    if not np.isfinite(vertices).all():
+        bad = int(np.argwhere(~np.isfinite(vertices).all(axis=1))[0, 0])
+        raise DataError(f"{path}: vertex {bad} is not finite ({vertices[bad].tolist()})")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise DataError(f"{path}: a triangle names vertex {int(faces.max())} of {len(vertices)}")
+    mesh = trimesh.Trimesh(vertices, faces, process=True)  # shared vertices merged (an STL repeats them)
+    vertices = np.asarray(mesh.vertices, float)
+    faces = np.asarray(mesh.faces, np.int64)
+    closed = bool(mesh.is_watertight) if len(faces) else False
     return vertices, faces, closed
 
 
@@ -130,11 +140,8 @@ def read_surface(path: StrPath, body: str, unit: str, name: str | None = None) -
     if not p.is_file():
         raise DataError(f"{p}: mesh file not found")
     vertices, faces, closed = _load_trimesh(p)
-    if len(faces) == 0 or len(vertices) < 3:
-        raise DataError(f"{p}: the mesh has no triangles")
-    if not np.isfinite(vertices).all():
-        bad = int(np.argwhere(~np.isfinite(vertices).all(axis=1))[0, 0])
-        raise DataError(f"{p}: vertex {bad} is not finite ({vertices[bad].tolist()})")
+    if len(faces) == 0:
+        raise DataError(f"{p}: the mesh has no triangles (every one degenerate)")
     vertices = vertices * UNITS_M[unit]
     surface = Surface(name or p.stem, body, vertices, faces, str(p), closed)
     _check_extent(surface, unit)
@@ -148,5 +155,6 @@ def _check_extent(surface: Surface, unit: str) -> None:
         return
     other = [u for u, f in UNITS_M.items() if lo <= size / UNITS_M[unit] * f <= hi and u != unit]
     hint = f"; is the file in {other[0]} rather than {unit}?" if other else ""
-    raise DataError(f"{surface.source}: '{surface.name}' read in {unit} is {size * 1e3:,.4g} mm across, outside "
+    shown = f"{size * 1e3:,.0f}" if size * 1e3 >= 100 else f"{size * 1e3:.3g}"
+    raise DataError(f"{surface.source}: '{surface.name}' read in {unit} is {shown} mm across, outside "
                     f"the {lo * 1e3:g}-{hi * 1e3:g} mm a knee's bone or cartilage spans{hint}")
