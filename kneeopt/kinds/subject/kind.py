@@ -91,8 +91,23 @@ def result_json(res: SubjectResult) -> dict[str, object]:
                       "coal_ms_per_pose": c.coal_ms, "largest_difference_from_coal_mm": c.coal_difference_mm},
         "ligaments": {"bundles": len(lg.bundles), "isometric_over_mri (strain range < 0.02)": iso,
                       "slack_over_mri": slack_mri, "wrapping": "not modelled (straight lines)"},
+        "calibration": _calibration_json(res),
         "timings_s": res.timings_s,
     }
+
+
+def _calibration_json(res: SubjectResult) -> dict[str, object]:
+    c = res.calibration
+    moved = {n: c.parameters_mm[n] - c.anatomical_mm[n] for n in c.parameters_mm}
+    return {"mechanism_calibrated": f"{res.spec.name}_calibrated.urdf", "status": c.status, "bound_mm": c.bound_mm,
+            "rms_all_frames": c.rms_all, "parameters_mm": c.parameters_mm, "anatomical_mm": c.anatomical_mm,
+            "moved_mm": moved, "largest_move_mm": max((abs(v) for v in moved.values()), default=0.0),
+            "at_bound": c.at_bound,
+            "held_out": [{"fit": f.fit, "test": f.test, "fit_frames": len(f.fit_frames),
+                          "test_frames": len(f.test_frames), "status": f.status, "fit_rms": f.fit_rms,
+                          "test_rms": f.test_rms, "test_max": f.test_max,
+                          "anatomical_test_rms": f.anatomical_test_rms} for f in c.folds],
+            "ipopt_time_s": c.solve_time_s}
 
 
 def write_subject(res: SubjectResult, out_dir: str | os.PathLike[str]) -> list[Path]:
@@ -101,6 +116,7 @@ def write_subject(res: SubjectResult, out_dir: str | os.PathLike[str]) -> list[P
     out = Path(out_dir)
     return [atomic_write_json(out / "result.json", result_json(res)),
             atomic_write_text(out / f"{res.spec.name}_anatomical.urdf", res.anatomical.urdf),
+            atomic_write_text(out / f"{res.spec.name}_calibrated.urdf", res.calibration.urdf),
             atomic_write_text(out / "fits.csv", _fits_csv(res)),
             atomic_write_text(out / "fibres.csv", _fibres_csv(res)),
             atomic_write_text(out / "prediction.csv", _prediction_csv(res)),
@@ -123,6 +139,16 @@ def summary_lines(res: SubjectResult) -> list[str]:
         r = p.rms[model]
         lines.append(f"{model:>10} vs MRI rms: adduction {r['adduction_deg']:.3f} deg, rotation {r['rotation_deg']:.3f} "
                      f"deg, px {r['px_mm']:.3f} mm, py {r['py_mm']:.3f} mm, pz {r['pz_mm']:.3f} mm")
+    cal = res.calibration
+    for f in cal.folds:
+        r, a0 = f.test_rms, f.anatomical_test_rms
+        lines.append(f"calibrated on {f.fit} ({len(f.fit_frames)} frames), on {f.test} ({len(f.test_frames)}): rms "
+                     + ", ".join(f"{k.split('_')[0]} {r[k]:.3f}" for k in COORDINATES)
+                     + " (anatomical " + ", ".join(f"{a0[k]:.3f}" for k in COORDINATES) + ") deg/mm")
+    moved = max((abs(cal.parameters_mm[n] - cal.anatomical_mm[n]) for n in cal.parameters_mm), default=0.0)
+    lines.append(f"calibrated on all frames: rms " + ", ".join(f"{k.split('_')[0]} {cal.rms_all[k]:.3f}" for k in COORDINATES)
+                 + f" deg/mm; geometry moved up to {moved:.3f} mm (bound {cal.bound_mm:g} mm; {len(cal.at_bound)} "
+                 f"parameter(s) at the bound)")
     lines.append(f"mechanism's flexion interval(s): {p.interval_deg} deg; cartilage check over "
                  f"{c.flexion_deg.min() if len(c.flexion_deg) else float('nan'):.0f}.."
                  f"{c.flexion_deg.max() if len(c.flexion_deg) else float('nan'):.0f} deg")

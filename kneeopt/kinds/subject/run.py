@@ -96,12 +96,45 @@ class LigamentStrains:
     slack_m: FloatArray
 
 
+@dataclass(frozen=True)
+class Fold:
+    """One calibration: fitted on the ``fit`` MRI frames, judged on the ``test`` frames (errors in deg, mm)."""
+
+    fit: str
+    test: str
+    fit_frames: list[int]
+    test_frames: list[int]
+    status: str
+    fit_rms: dict[str, float]
+    test_rms: dict[str, float]
+    test_max: dict[str, float]
+    anatomical_test_rms: dict[str, float]
+    solve_time_s: float
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The anatomical mechanism estimated against the MRI, each geometric parameter within ``bound_mm`` of its
+    anatomical value: on all frames (the calibrated mechanism), and on each phase judged on the other."""
+
+    bound_mm: float
+    status: str
+    parameters_mm: dict[str, float]
+    anatomical_mm: dict[str, float]
+    at_bound: list[str]
+    rms_all: dict[str, float]
+    folds: list[Fold]
+    urdf: str
+    solve_time_s: float
+
+
 @dataclass
 class SubjectResult:
     status: str
     spec: SubjectSpec
     anatomical: Anatomical
     prediction: Prediction
+    calibration: Calibration
     cartilage: CartilageCheck
     ligaments: LigamentStrains
     timings_s: dict[str, float] = field(default_factory=dict)
@@ -192,6 +225,63 @@ def predict(inp: Inputs, ana: Anatomical) -> Prediction:
                       int(np.isnan(predicted).any(axis=1).sum()))
 
 
+def phases(flexion: FloatArray) -> dict[str, list[int]]:
+    """The MRI frames of the flexing phase (flexion rising) and of the extending one (falling), by the sign of
+    the flexion's central difference."""
+    rate = np.gradient(np.asarray(flexion, float))
+    return {"flexing": [int(i) for i in np.flatnonzero(rate > 0)],
+            "extending": [int(i) for i in np.flatnonzero(rate <= 0)]}
+
+
+def _estimate(spec: SubjectSpec, inp: Inputs, mech: Mechanism, frames: list[int]) -> tuple[Mechanism, str, float]:
+    """The mechanism's geometric parameters estimated against the MRI frames ``frames`` (seed 000 Eq. 2.23 as
+    the estimation kind builds it), each within the spec's bound of its anatomical value."""
+    from ...motion import Motion
+    from ...nlp.problem import FreeParameter
+    from ..estimation.kind import solve_estimation
+    from ..estimation.spec import EstimationSpec
+
+    b = spec.calibration_bound
+    free = [FreeParameter(n, p.value - b, p.value + b) for n, p in mech.parameters.items() if p.unit == "m"
+            and not n.startswith("femur_free_origin")]  # the geometry, not the reference configuration
+    ref = Motion(inp.mri_poses[frames], fixed_frame=spec.tibia, moving_frame=spec.femur, anatomy=inp.anatomy)
+    est = EstimationSpec(f"{spec.name}_calibration", None, mech, ref, "flexion", free,
+                         {"beta": 1.0, "gamma": 1.0, "px": 1.0, "py": 1.0, "pz": 1.0}, normalise="range")
+    res = solve_estimation(est)
+    return mech.with_parameters(res.solution.parameters), res.status, float(res.solution.solve_time_s)
+
+
+def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> Calibration:
+    from ...model.urdf import mechanism_to_urdf
+
+    measured = _display(inp.mri_gs)
+    flex = inp.mri_gs[:, 0]
+    t_total = 0.0
+    folds = []
+    split = phases(flex)
+    for fit, test in (("flexing", "extending"), ("extending", "flexing")):
+        mech, status, t = _estimate(spec, inp, ana.mechanism, split[fit])
+        t_total += t
+        _, gs_fit = _sweep_at(mech, flex[split[fit]])
+        _, gs_test = _sweep_at(mech, flex[split[test]])
+        _, gs_ana = _sweep_at(ana.mechanism, flex[split[test]])
+        fit_rms, _ = _stats(_display(gs_fit) - measured[split[fit]])
+        test_rms, test_max = _stats(_display(gs_test) - measured[split[test]])
+        ana_rms, _ = _stats(_display(gs_ana) - measured[split[test]])
+        folds.append(Fold(fit, test, split[fit], split[test], status, fit_rms, test_rms, test_max, ana_rms, t))
+    frames = list(range(len(flex)))
+    mech, status, t = _estimate(spec, inp, ana.mechanism, frames)
+    t_total += t
+    _, gs_all = _sweep_at(mech, flex)
+    rms_all, _ = _stats(_display(gs_all) - measured)
+    names = [n for n, p in ana.mechanism.parameters.items() if p.unit == "m" and not n.startswith("femur_free_origin")]
+    before = ana.mechanism.display_parameters(names)
+    after = mech.display_parameters(names)
+    bound = spec.calibration_bound * 1e3
+    at_bound = [n for n in names if abs(abs(after[n] - before[n]) - bound) < 1e-3]
+    return Calibration(bound, status, after, before, at_bound, rms_all, folds, mechanism_to_urdf(mech), t_total)
+
+
 def _check_values(spec: SubjectSpec) -> FloatArray:
     start, stop, step = spec.check_flexion
     return np.arange(start, stop + 0.5 * step, step)
@@ -250,7 +340,7 @@ def ligament_strains(spec: SubjectSpec, inp: Inputs, res: SweepResult) -> Ligame
 
 def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectResult:
     timings: dict[str, float] = {}
-    steps = 4
+    steps = 4  # read, anatomy, prediction and calibration, checks
 
     def step(k: int) -> None:
         if progress is not None:
@@ -266,6 +356,10 @@ def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectR
     t0 = time.perf_counter()
     pred = predict(inp, ana)
     timings["prediction_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cal = calibrate(spec, inp, ana)
+    timings["calibration_s"] = time.perf_counter() - t0
+    timings["calibration_ipopt_s"] = cal.solve_time_s
     step(3)
     t0 = time.perf_counter()
     cart, res = check_cartilage(spec, inp, ana)
@@ -273,4 +367,6 @@ def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectR
     timings["checks_s"] = time.perf_counter() - t0
     step(4)
     status = "solved" if pred.unsolved == 0 else f"{pred.unsolved} MRI frame(s) outside the mechanism's flexion range"
-    return SubjectResult(status, spec, ana, pred, cart, ligs, timings)
+    if cal.status != "solved":
+        status = f"calibration: {cal.status}"
+    return SubjectResult(status, spec, ana, pred, cal, cart, ligs, timings)

@@ -40,6 +40,7 @@ class SubjectSpec:
     contact_distance: float  # [m]
     region_sizes: tuple[float, ...]  # [m], the contact distances of the fit-against-size table
     check_flexion: tuple[float, float, float]  # start, stop, step [rad]
+    calibration_bound: float  # [m], of every geometric parameter from its anatomical value
 
 
 def load_subject_table(t: Table, source: Path) -> SubjectSpec:
@@ -74,10 +75,13 @@ def load_subject_table(t: Table, source: Path) -> SubjectSpec:
     if stop <= start:
         ch.fail("flexion_stop_deg", f"{stop:g} deg must be above flexion_start_deg {start:g} deg")
     ch.done()
+    cal = t.table("calibration")
+    bound = cal.number("bound_mm", 5.0, minimum=0.1, maximum=50.0) * 1e-3
+    cal.done()
     t.done()
     deg = 3.141592653589793 / 180.0
     return SubjectSpec(name, Path(source), femur, tibia, side, surfaces, ligaments, fibres, motion, distance, sizes,
-                       (start * deg, stop * deg, step * deg))
+                       (start * deg, stop * deg, step * deg), bound)
 
 
 def _surfaces(t: Table) -> SurfacesSpec:
