@@ -22,6 +22,9 @@ from .mesh import FloatArray, Surface
 
 #: compartments by the sign of the lateral coordinate in the tibia frame
 COMPARTMENTS = ("medial", "lateral")
+#: first-pass search radius [m] of a query: tibial vertices farther than this from every femoral vertex are
+#: skipped (a second, unbounded pass runs where a whole compartment is farther)
+NEAR_M = 5e-3
 
 
 @dataclass(frozen=True)
@@ -111,7 +114,9 @@ class ArticularGap:
         out = []
         for name in COMPARTMENTS:
             pts = self._parts[name]
-            d = self.signed_distances(T_tibia_femur, pts)
+            d = self.signed_distances(T_tibia_femur, pts, NEAR_M)  # the tree skips what is farther
+            if np.isnan(d).all():  # the sheets are farther apart than NEAR_M here: the full query
+                d = self.signed_distances(T_tibia_femur, pts)
             if np.isnan(d).all():
                 out.append(CompartmentGap(name, float("nan"), np.full(3, np.nan)))
                 continue

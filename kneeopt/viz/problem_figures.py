@@ -84,12 +84,20 @@ def study_figures(res: Any, out_dir: Path) -> list[Path]:
     return write_study_figures(res, out_dir)
 
 
+def subject_figures(res: Any, out_dir: Path) -> list[Path]:
+    """A subject run's figures (:mod:`kneeopt.viz.subject_figures`)."""
+    from .subject_figures import subject_figures as write
+
+    return write(res, out_dir)
+
+
 #: kind name -> figure writer (the kind's typed result, output folder) -> paths written. Each writer takes its own
 #: kind's result type, so the table's common type of a result is Any; :func:`write_problem_figures` picks by kind.
 FIGURE_WRITERS: dict[str, Callable[[Any, Path], list[Path]]] = {"estimation": estimation_figures,
                                                                 "knee4dof": knee4dof_figures,
                                                                 "markers": markers_figures,
-                                                                "study": study_figures}
+                                                                "study": study_figures,
+                                                                "subject": subject_figures}
 
 
 def write_problem_figures(kind: str, result: object, out_dir: StrPath) -> list[Path]:

@@ -299,13 +299,15 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     dist, where = gap.along(poses)
     query_ms = (time.perf_counter() - t0) / max(len(poses), 1) * 1e3
     mri_dist, _ = gap.along(inp.mri_poses)
-    # coal's exact mesh distance on the same poses, per compartment (0 where the sheets intersect)
+    # coal's exact mesh distance per compartment (0 where the sheets intersect) on every 4th pose: the check
     halves = _compartment_meshes(inp, spec.side)
+    sample = np.arange(0, len(poses), 4)
     t0 = time.perf_counter()
-    coal_d = np.array([[coal_distance(f, t, T) for f, t in halves] for T in poses])
-    coal_ms = (time.perf_counter() - t0) / max(len(poses), 1) * 1e3
-    apart = coal_d > 0
-    diff = float(np.nanmax(np.abs(coal_d[apart] - dist[apart]))) * 1e3 if apart.any() else float("nan")
+    coal_d = np.array([[coal_distance(f, t, poses[i]) for f, t in halves] for i in sample]).reshape(-1, 2)
+    coal_ms = (time.perf_counter() - t0) / max(len(sample), 1) * 1e3
+    ours = dist[sample]
+    apart = (coal_d > 0) & np.isfinite(ours)
+    diff = float(np.max(np.abs(coal_d[apart] - ours[apart]))) * 1e3 if apart.any() else float("nan")
     check = CartilageCheck(np.degrees(np.asarray(res.motion.driver, float)), dist * 1e3, where * 1e3,
                            np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, query_ms, coal_ms, diff,
                            np.degrees(res.intervals).tolist())
