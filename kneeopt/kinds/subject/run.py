@@ -201,10 +201,11 @@ def _stats(err: FloatArray) -> tuple[dict[str, float], dict[str, float]]:
     return rms, mx
 
 
-def _sweep_at(mech: Mechanism, flexion: FloatArray) -> tuple[SweepResult, FloatArray]:
-    """The mechanism at each flexion [rad] (NaN rows where it has no pose on its branch): sweep order sorted."""
+def _sweep_at(mech: Mechanism, flexion: FloatArray, intervals: bool = False) -> tuple[SweepResult, FloatArray]:
+    """The mechanism's Grood-Suntay values (n, 6) at each flexion [rad] (NaN rows where it has no pose on its
+    branch), swept in increasing order; ``intervals``: also locate the branch's feasible interval."""
     order = np.argsort(flexion)
-    res = sweep(mech, "flexion", flexion[order])
+    res = sweep(mech, "flexion", flexion[order], find_intervals=intervals)
     out = np.full((len(flexion), 6), np.nan)
     out[order[np.flatnonzero(res.feasible)]] = res.motion.grood_suntay()  # rows: the solved requested values
     return res, out
@@ -212,7 +213,7 @@ def _sweep_at(mech: Mechanism, flexion: FloatArray) -> tuple[SweepResult, FloatA
 
 def predict(inp: Inputs, ana: Anatomical) -> Prediction:
     flex = inp.mri_gs[:, 0]
-    res, gs = _sweep_at(ana.mechanism, flex)
+    res, gs = _sweep_at(ana.mechanism, flex, intervals=True)
     measured = _display(inp.mri_gs)
     predicted = _display(gs)
     rms: dict[str, dict[str, float]] = {}
