@@ -220,6 +220,7 @@ WRITERS = {
                              "50", "--stop", "80"],
     ("import-osim", "--out"): ["import-osim", "{tmp}/m.osim", "--joint", "knee", "--out", "{target}"],
     ("show", "--html"): ["show", str(SPH), "--html", "{target}"],
+    ("mirror", "--out"): ["mirror", str(SPH), "--out", "{target}.urdf"],
     ("sweep", "--out"): ["sweep", str(SPH), "--driver", "delta", "--start", "60", "--stop", "60", "--step", "1",
                          "--out", "{target}"],
     ("solve", "--out"): ["solve", str(EST20), "--out", "{target}"],
