@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,3 +34,59 @@ def fd_jacobian_on_manifold(f, model, q, h=1e-7):
         fm = np.asarray(f(pin.integrate(model, q, -e))).reshape(-1)
         J[:, k] = (fp - fm) / (2 * h)
     return J
+
+
+# --------------------------------------------------------------------------- text that holds numbers
+
+#: a decimal number as written in a file or a message (an integer, a decimal, an exponent)
+NUMBER = r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?"
+_NUMBER_RE = re.compile(NUMBER)
+
+
+def split_numbers(text: str) -> tuple[list[str], list[str]]:
+    """``text`` cut at its numbers: the words between them (n + 1) and the numbers' literals (n)."""
+    return _NUMBER_RE.split(text), _NUMBER_RE.findall(text)
+
+
+def assert_same_text_and_numbers(actual: str, expected: str, rtol: float = 1e-12, atol: float = 1e-15) -> None:
+    """``actual`` has ``expected``'s words (every character between two numbers) and its numbers, each
+    within ``|a - e| <= rtol * max(|a|, |e|) + atol``: floating-point text compared by value, not digits."""
+    wa, na = split_numbers(actual)
+    we, ne = split_numbers(expected)
+    for k, (a, e) in enumerate(zip(wa, we)):
+        assert a == e, f"the texts differ after {k} number(s): {a[:80]!r} != {e[:80]!r}"
+    assert len(wa) == len(we), f"{len(na)} numbers != {len(ne)}"
+    for k, (a, e) in enumerate(zip(na, ne)):
+        x, y = float(a), float(e)
+        assert abs(x - y) <= rtol * max(abs(x), abs(y)) + atol, f"number {k}: {a} != {e} (rtol {rtol}, atol {atol})"
+
+
+def _last_digit(literal: str) -> float | None:
+    """One unit of the last digit a decimal literal shows (None for an integer: compared exactly)."""
+    m = re.fullmatch(r"[-+]?(\d*)(?:\.(\d*))?(?:[eE]([-+]?\d+))?", literal)
+    assert m, literal
+    if m.group(2) is None and m.group(3) is None:
+        return None
+    return 10.0 ** (-len(m.group(2) or "") + int(m.group(3) or 0))
+
+
+def assert_says(text: str, fragment: str, digits: float = 1.0) -> None:
+    """``text`` holds ``fragment``'s words with numbers near its numbers: a decimal within ``digits`` units of
+    the last digit it is written with (0.0127 -> 1e-4; a value on a rounding boundary may print either way),
+    an integer exactly."""
+    words, literals = split_numbers(fragment)
+    pattern = f"({NUMBER})".join(re.escape(w) for w in words)
+    found = list(re.finditer(pattern, text))
+    assert found, f"{fragment!r} (numbers aside) not in {text!r}"
+    problems = []
+    for m in found:
+        bad = []
+        for lit, got in zip(literals, m.groups()):
+            unit = _last_digit(lit)
+            ok = float(got) == float(lit) if unit is None else abs(float(got) - float(lit)) <= digits * unit * (1 + 1e-9)
+            if not ok:
+                bad.append(f"{got} (expected {lit})")
+        if not bad:
+            return
+        problems.append(", ".join(bad))
+    raise AssertionError(f"{fragment!r}: numbers differ: {'; '.join(problems)}")

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import assert_same_text_and_numbers
 
 from kneeopt.cli import main
 from kneeopt.errors import DataError
@@ -96,7 +97,10 @@ def test_cli_centre_is_the_api_centre(tmp_path, rng):
     assert main(["centre", str(tmp_path / "m.csv"), "--no-check", "--out", str(tmp_path / "cli")]) == 0
     a, c = (json.loads((tmp_path / d / "centre.json").read_text()) for d in ("api", "cli"))
     assert "nlp_check" not in a and a.pop("closed_form_time_s") >= 0 and c.pop("closed_form_time_s") >= 0
-    assert a == c and a["poses"] == len(m) and a["motion"] == str(tmp_path / "m.csv")
-    assert (tmp_path / "api" / "axes.csv").read_text() == (tmp_path / "cli" / "axes.csv").read_text()
+    assert a["poses"] == len(m) and a["motion"] == str(tmp_path / "m.csv")
+    # the same keys, words and numbers (1e-12 relative): the two files compared by value, not by digits
+    assert_same_text_and_numbers(json.dumps(c, sort_keys=True), json.dumps(a, sort_keys=True), rtol=1e-12, atol=1e-15)
+    assert_same_text_and_numbers((tmp_path / "cli" / "axes.csv").read_text(), (tmp_path / "api" / "axes.csv").read_text(),
+                                 rtol=1e-12, atol=1e-15)
     with pytest.raises(DataError, match=r"none.csv"):
         kneeopt.api.centre(tmp_path / "none.csv", tmp_path / "x")

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import ROOT, SPHERICAL_URDF
+from helpers import ROOT, SPHERICAL_URDF, assert_says
 
 from kneeopt.cli import main
 from kneeopt.motion import Motion
@@ -40,7 +40,7 @@ def test_seed_example_end_to_end(tmp_path, capsys):
     (lo, hi), = summary["feasible_intervals_deg"]
     assert 48.4 < lo < 48.6 and 80.9 < hi < 81.1
     assert (out / "sweep.png").stat().st_size > 10_000
-    assert "feasible delta interval(s) [48.51, 81.01] deg" in capsys.readouterr().out
+    assert_says(capsys.readouterr().out, "feasible delta interval(s) [48.51, 81.01] deg")  # to 0.01 deg
     motion = Motion.from_csv(out / "sweep.csv")
     assert motion.fixed_frame == "tibia" and motion.moving_frame == "femur"
     assert motion.driver[0] == pytest.approx(np.radians(60))
@@ -58,7 +58,8 @@ def test_every_row_is_closed_and_infeasible_values_are_reported(tmp_path, capsys
     summary = json.loads((out / "sweep.json").read_text())
     assert len(summary["infeasible_values_deg"]) == 101 - len(rows)
     err = capsys.readouterr().err
-    assert "18 value(s) past the fold at 48.51 deg" in err and "18 value(s) past the fold at 81.01 deg" in err
+    assert_says(err, "18 value(s) past the fold at 48.51 deg")  # to 0.01 deg
+    assert_says(err, "18 value(s) past the fold at 81.01 deg")
     assert "no real solution at" not in err  # every value without a row is past a fold, none unsolved inside
     assert not (out / "sweep.png").exists()
 

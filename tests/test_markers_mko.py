@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_says
 
 from kneeopt.cli import main
 from kneeopt.errors import DataError
@@ -313,7 +314,7 @@ def test_knee_scaled_by_the_epicondyle_width(tmp_path, rng):
     assert knee.value("d11") == pytest.approx(2 * base.value("d11")) and knee.value("a3_y") == pytest.approx(
         2 * base.value("a3_y"))
     assert r["closure_residual_max_mm"] < 1e-9
-    assert any("knee scaled by 2.0000" in ln for ln in rep.lines)
+    assert_says("\n".join(rep.lines), "knee scaled by 2.0000")  # to 1e-4
 
 
 def test_markers_problem_failures(tmp_path, rng, capsys):

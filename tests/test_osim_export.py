@@ -8,7 +8,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import ROOT, assert_says
 from osim_support import opensim_call, opensim_poses, require_opensim
 from scipy.optimize import brentq
 
@@ -107,7 +107,7 @@ def test_export_command(tmp_path, capsys):
                  "--figure", str(fig)]) == 0
     assert fig.read_bytes()[:4] == b"\x89PNG"
     msg = capsys.readouterr().out
-    assert "spline error between the knots 0.0127 mm, 0.0837 deg" in msg
+    assert_says(msg, "spline error between the knots 0.0127 mm, 0.0837 deg")  # to a unit of the last digit
     assert "<CustomJoint" in out.read_text()
     bad = tmp_path / "bad.osim"
     assert main(["export", str(SPHERICAL), "--osim", str(bad), "--start", "50", "--stop", "85"]) == 1

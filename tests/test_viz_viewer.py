@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import assert_says
 
 from kneeopt.cli import main
 from kneeopt.geometry import inverse_pose
@@ -149,7 +150,7 @@ def test_cli_writes_html(sweep_csv, tmp_path, capsys):
     out = tmp_path / "knee.html"
     assert main(["show", str(URDF), "--motion", str(sweep_csv), "--screw-axes", "--html", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "joint centre from 12 screw axes: (-3.600, 17.000, -9.300) mm" in text
+    assert_says(text, "joint centre from 12 screw axes: (-3.600, 17.000, -9.300) mm")  # to 1e-3 mm
     assert out.stat().st_size > 100_000
     assert not list(tmp_path.glob(".*.tmp"))
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_same_text_and_numbers
 
 from kneeopt.kinematics.solver import ClosedLoopSolver
 from kneeopt.kinematics.sweep import sweep
@@ -36,8 +37,11 @@ _spec.loader.exec_module(zoo_make)
 
 @pytest.mark.parametrize("fname", sorted(zoo_make.FILES))
 def test_shipped_files_are_what_zoo_make_writes_from_the_typed_numbers(fname):
-    """The URDFs hold exactly the numbers of data/ (regenerate with ``python data/zoo_make.py``)."""
-    assert (ROOT / "urdf" / fname).read_text(encoding="utf-8") == zoo_make.FILES[fname]()
+    """The URDFs hold the numbers of data/ (regenerate with ``python data/zoo_make.py``): the same text between
+    the numbers, and each number within 1e-12 relative (+ 1e-15 [m or rad]) of what zoo_make computes here (the
+    last digits of a number computed through a linear-algebra kernel, an ``rpy``, depend on the machine's)."""
+    assert_same_text_and_numbers((ROOT / "urdf" / fname).read_text(encoding="utf-8"), zoo_make.FILES[fname](),
+                                 rtol=1e-12, atol=1e-15)
 
 
 def test_the_catalogue_holds_the_published_models():
