@@ -11,8 +11,13 @@ task on stdin and read its JSON answer on stdout. Tasks:
   OpenSim's API from the joint's numbers, printed to ``path``;
 - ``poses`` (path, coordinate, values, fixed, moving): ``T_fixed_moving`` at each value;
 - ``assemble`` (path, coordinates: list of {name: value}, fixed, moving, markers): for each
-  set, the pose and marker positions as set, then after ``Model.assemble``, and what the
-  assembly raised, if anything.
+  set, the pose and marker positions as set, then after ``Model.assemble``, what the assembly
+  raised, if anything, every body's pose in ground at both stages, and the model's size
+  (coordinates, constraints, markers, bodies, and each joint's OpenSim type);
+- ``assemble_locked`` (path, coordinates, locked, fixed, moving, markers): for each set, the
+  model read again with the set as its coordinates' default values and the coordinates named in
+  ``locked`` locked there (OpenSim keeps a locked coordinate only when it is locked before
+  ``initSystem``, which assembles); the pose, markers and bodies then, and the coordinates.
 """
 
 from __future__ import annotations
@@ -141,11 +146,15 @@ def assemble(task: dict) -> dict:
     markers = model.getMarkerSet()
     out = []
 
+    bodies = model.getBodySet()
+
     def snapshot():
         model.realizePosition(state)
         return {"pose": _relative(model, state, task["fixed"], task["moving"]),
                 "markers": {m: [markers.get(m).getLocationInGround(state).get(i) for i in range(3)]
-                            for m in task.get("markers", [])}}
+                            for m in task.get("markers", [])},
+                "bodies": {bodies.get(k).getName(): _matrix(bodies.get(k).getTransformInGround(state))
+                           for k in range(bodies.getSize())}}
 
     for values in task["coordinates"]:
         for name, v in values.items():
@@ -158,10 +167,44 @@ def assemble(task: dict) -> dict:
         entry["assembled"] = snapshot()
         entry["coordinates"] = {cs.get(k).getName(): cs.get(k).getValue(state) for k in range(cs.getSize())}
         out.append(entry)
+    joints = model.getJointSet()
+    return {"results": out, "coordinates": cs.getSize(), "constraints": model.getConstraintSet().getSize(),
+            "markers": markers.getSize(), "bodies": bodies.getSize(),
+            "joints": {joints.get(k).getName(): joints.get(k).getConcreteClassName() for k in range(joints.getSize())}}
+
+
+def assemble_locked(task: dict) -> dict:
+    osim = _opensim()
+    out = []
+    for values in task["coordinates"]:
+        model = osim.Model(task["path"])
+        cs = model.updCoordinateSet()
+        for name, v in values.items():
+            cs.get(name).setDefaultValue(float(v))
+        for name in task["locked"]:
+            cs.get(name).set_locked(True)
+        entry = {"error": None}
+        try:
+            state = model.initSystem()
+            model.assemble(state)
+        except Exception as e:  # what OpenSim's assembly says, reported as it is
+            entry["error"] = " ".join(str(e).split())
+            out.append(entry)
+            continue
+        model.realizePosition(state)
+        bodies, markers = model.getBodySet(), model.getMarkerSet()
+        entry["assembled"] = {
+            "pose": _relative(model, state, task["fixed"], task["moving"]),
+            "markers": {m: [markers.get(m).getLocationInGround(state).get(i) for i in range(3)]
+                        for m in task.get("markers", [])},
+            "bodies": {bodies.get(k).getName(): _matrix(bodies.get(k).getTransformInGround(state))
+                       for k in range(bodies.getSize())}}
+        entry["coordinates"] = {cs.get(k).getName(): cs.get(k).getValue(state) for k in range(cs.getSize())}
+        out.append(entry)
     return {"results": out}
 
 
-TASKS = {f.__name__: f for f in (version, simm_spline, build, poses, assemble)}
+TASKS = {f.__name__: f for f in (version, simm_spline, build, poses, assemble, assemble_locked)}
 
 if __name__ == "__main__":
     task = json.load(sys.stdin)

@@ -93,9 +93,10 @@ def test_spline_export_refuses_knots_without_a_pose(spherical):
 
 
 def test_exact_export_needs_parts_opensim_has():
-    coupled = load_mechanism(project_urdf_file("opensim_gait2392_knee.urdf"))
-    with pytest.raises(ModelError, match="joint 'knee_r_translation1' .* has no OpenSim counterpart"):
-        mechanism_model(coupled)
+    """A sphere-on-plane contact has no OpenSim constraint (more in tests/test_osim_exact.py)."""
+    contacts = load_mechanism(project_urdf_file("feikes2003.urdf"))
+    with pytest.raises(ModelError, match="closure 'medial' of kind 'sphere_plane' has no OpenSim constraint"):
+        mechanism_model(contacts)
 
 
 def test_export_command(tmp_path, capsys):

@@ -29,7 +29,8 @@ import numpy as np
 
 from ..errors import InfeasiblePoseError, ModelError
 from ..geometry.rotations import FloatArray
-from ..model.mechanism import Mechanism
+from ..model.kinds import Closure
+from ..model.mechanism import Joint, Mechanism
 from .read import body_xyz_from_matrix
 
 ROTATION_AXES_NOTE = "rotation1 about the fixed bone's lateral axis, rotation2 its anterior axis, rotation3 their cross product"
@@ -253,67 +254,205 @@ def spline_model(mech: Mechanism, driver: str, knots: FloatArray, *, between: in
 
 # --------------------------------------------------------------------------- the mechanism itself
 
+#: kneeopt joint type -> the OpenSim joint written for it by :func:`mechanism_model`
+EXACT_JOINTS = {"revolute": "PinJoint", "continuous": "PinJoint", "prismatic": "SliderJoint",
+                "spherical": "BallJoint", "floating": "FreeJoint", "fixed": "WeldJoint"}
+#: kneeopt closure kind -> the OpenSim constraint written for it
+EXACT_CLOSURES = {"distance": "ConstantDistanceConstraint", "coincident": "PointConstraint",
+                  "coupling": "CoordinateCouplerConstraint"}
+#: characters OpenSim does not take in a component's name (they separate the parts of a component path)
+_BAD_NAME_CHARACTERS = set("/\\*+ \t\n\r")
+_HINT = "; export the spline form instead (kneeopt export ... --osim OUT.osim without --exact)"
+
+
+def _frame_turning(e: int, axis: tuple[float, float, float]) -> FloatArray:
+    """The rotation (3, 3) that turns the unit vector along coordinate ``e`` (0 x, 2 z) onto ``axis``
+    by the smallest angle (the identity when they are the same): OpenSim's PinJoint turns about its
+    frames' z axis and its SliderJoint slides along their x axis."""
+    from ..geometry.rotations import matrix_from_axis_angle
+
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    u = np.eye(3)[e]
+    turn = np.cross(u, a)
+    s, c = float(np.linalg.norm(turn)), float(u @ a)
+    if s < 1e-15:
+        return np.eye(3) if c > 0 else matrix_from_axis_angle(np.eye(3)[(e + 1) % 3], np.pi)
+    return matrix_from_axis_angle(turn / s, float(np.arctan2(s, c)))
+
+
+def _joint_frames(mech: Mechanism, j: Joint) -> tuple[FloatArray, FloatArray]:
+    """``T_parent_F`` and ``T_child_M`` (4, 4) [m] of the OpenSim joint written for ``j``: the child
+    link's frame in the parent link's is ``T_parent_F @ X(q) @ inv(T_child_M)``, ``X(q)`` the OpenSim
+    joint's own motion, as kneeopt places it (origin, pivot and axis)."""
+    from ..geometry.rotations import matrix_from_rpy
+
+    xyz, rpy = mech.joint_origin(j)
+    turn = np.eye(3)
+    if j.type in ("revolute", "continuous"):
+        turn = _frame_turning(2, j.axis)
+    elif j.type == "prismatic":
+        turn = _frame_turning(0, j.axis)
+    F, M = np.eye(4), np.eye(4)
+    F[:3, :3] = matrix_from_rpy(rpy) @ turn
+    M[:3, :3] = turn
+    if j.pivot is not None:
+        F[:3, 3] = mech.point_xyz(j.pivot[0])
+        M[:3, 3] = mech.point_xyz(j.pivot[1])
+    else:
+        F[:3, 3] = xyz
+    return F, M
+
+
+def _coordinate(name: str, rng: tuple[float, float], clamped: bool) -> str:
+    return (f'<Coordinate name="{escape(name)}"><default_value>0</default_value><range>{_n(rng[0])} {_n(rng[1])}'
+            f'</range><clamped>{"true" if clamped else "false"}</clamped><locked>false</locked></Coordinate>')
+
+
+def exact_coordinate_names(j: Joint) -> list[str]:
+    """The OpenSim coordinates of the joint written for ``j``, in OpenSim's order: a one-coordinate joint's
+    is the joint's own name; a BallJoint's ``J_rx, J_ry, J_rz`` (body-fixed x-y-z); a FreeJoint's those,
+    then ``J_tx, J_ty, J_tz`` (the translation in the parent frame)."""
+    if j.type in ("revolute", "continuous", "prismatic"):
+        return [j.name]
+    if j.type == "spherical":
+        return [f"{j.name}_r{k}" for k in "xyz"]
+    if j.type == "floating":
+        return [f"{j.name}_r{k}" for k in "xyz"] + [f"{j.name}_t{k}" for k in "xyz"]
+    return []
+
+
+def _coordinates(j: Joint) -> str:
+    """The ``<coordinates>`` of the joint written for ``j``: a limited one-coordinate joint's range is its
+    limits (clamped, so that OpenSim's assembly keeps them as kneeopt does); unlimited, the whole turn
+    [rad] or +-1 m, not clamped; rotations of a ball or free joint the whole turn, translations +-1 m."""
+    pi = float(np.pi)
+    out = []
+    for name in exact_coordinate_names(j):
+        if j.type in ("revolute", "continuous", "prismatic"):
+            whole = (-pi, pi) if j.type != "prismatic" else (-1.0, 1.0)
+            limited = j.lower is not None and j.upper is not None
+            rng = (j.lower, j.upper) if j.lower is not None and j.upper is not None else whole
+            out.append(_coordinate(name, rng, limited))
+        else:
+            out.append(_coordinate(name, (-pi, pi) if "_r" in name[-3:] else (-1.0, 1.0), False))
+    return f"<coordinates>{''.join(out)}</coordinates>" if out else ""
+
+
+def _exact_joint(mech: Mechanism, j: Joint) -> str:
+    """One kneeopt joint as the OpenSim joint of :data:`EXACT_JOINTS`."""
+    tag = EXACT_JOINTS.get(j.type)
+    if tag is None:
+        raise ModelError(f"joint '{j.name}' ({j.type}) has no OpenSim counterpart in this export{_HINT}",
+                         source=mech.source)
+    F, M = _joint_frames(mech, j)
+    frames = f'{_offset(f"{j.parent}_offset", j.parent, F)}{_offset(f"{j.child}_offset", j.child, M)}'
+    return (f'<{tag} name="{escape(j.name)}"><socket_parent_frame>{escape(j.parent)}_offset</socket_parent_frame>'
+            f'<socket_child_frame>{escape(j.child)}_offset</socket_child_frame>{_coordinates(j)}'
+            f'<frames>{frames}</frames></{tag}>')
+
+
+def _function_xml(mech: Mechanism, c: Closure) -> str:
+    """A coupling closure's function as an OpenSim function element (SI, as kneeopt's)."""
+    v = c.values
+    if c.function == "constant":
+        return f"<Constant><value>{_n(v[0])}</value></Constant>"
+    if c.function == "linear":
+        return f"<LinearFunction><coefficients>{_n(v[1])} {_n(v[0])}</coefficients></LinearFunction>"
+    if c.function == "polynomial":
+        return f"<PolynomialFunction><coefficients>{_v(list(reversed(v)))}</coefficients></PolynomialFunction>"
+    if c.function == "simm_spline":
+        n = len(v) // 2
+        return f"<SimmSpline><x>{_v(list(v[:n]))}</x><y>{_v(list(v[n:]))}</y></SimmSpline>"
+    raise ModelError(f"closure '{c.name}': a coupling by a {c.function.replace('_', ' ')} has no OpenSim function "
+                     f"that evaluates it the same (OpenSim 4.6's NaturalCubicSpline has SimmSpline's end "
+                     f"conditions){_HINT}", source=mech.source)
+
+
+def _exact_constraint(mech: Mechanism, c: Closure) -> str:
+    """One kneeopt closure as the OpenSim constraint of :data:`EXACT_CLOSURES`."""
+    name = escape(c.name)
+    if c.kind in ("distance", "coincident"):
+        l1, l2 = mech.point(c.point1).link, mech.point(c.point2).link
+        loc = (f"<socket_body_1>/bodyset/{escape(l1)}</socket_body_1><socket_body_2>/bodyset/{escape(l2)}"
+               f"</socket_body_2><location_body_1>{_v(mech.point_xyz(c.point1))}</location_body_1>"
+               f"<location_body_2>{_v(mech.point_xyz(c.point2))}</location_body_2>")
+        if c.kind == "distance":
+            return (f'<ConstantDistanceConstraint name="{name}">{loc}<constant_distance>{_n(mech.value(c.length))}'
+                    f'</constant_distance></ConstantDistanceConstraint>')
+        return f'<PointConstraint name="{name}">{loc}</PointConstraint>'
+    if c.kind == "coupling":
+        return (f'<CoordinateCouplerConstraint name="{name}"><coupled_coordinates_function>{_function_xml(mech, c)}'
+                f'</coupled_coordinates_function><independent_coordinate_names>{escape(c.driver)}'
+                f'</independent_coordinate_names><dependent_coordinate_name>{escape(c.joint)}'
+                f'</dependent_coordinate_name><scale_factor>1</scale_factor></CoordinateCouplerConstraint>')
+    raise ModelError(f"closure '{c.name}' of kind '{c.kind}' has no OpenSim constraint in this export; "
+                     f"written: {', '.join(f'{k} ({v})' for k, v in EXACT_CLOSURES.items())}{_HINT}",
+                     source=mech.source)
+
+
+def _check_names(mech: Mechanism) -> None:
+    """Names OpenSim takes, none of them used twice where OpenSim needs them unique."""
+    named = ([("link", link.name) for link in mech.links] + [("joint", j.name) for j in mech.joints]
+             + [("closure", c.name) for c in mech.closures] + [("point", p.name) for p in mech.points])
+    for what, name in named:
+        bad = sorted(set(name) & _BAD_NAME_CHARACTERS)
+        if not name or bad or name == "ground":
+            why = "'ground' is OpenSim's" if name == "ground" else f"holds {', '.join(repr(b) for b in bad)}"
+            raise ModelError(f"{what} name '{name}' is no OpenSim component name ({why}); rename it{_HINT}",
+                             source=mech.source)
+    seen: dict[str, str] = {}
+    coords = [(f"coordinate of joint '{j.name}'", n) for j in mech.joints for n in exact_coordinate_names(j)]
+    for what, name in coords + [("closure", c.name) for c in mech.closures]:
+        if name in seen:
+            raise ModelError(f"'{name}' would name both the {seen[name]} and the {what} in OpenSim; rename one",
+                             source=mech.source)
+        seen[name] = what
+
 
 def mechanism_model(mech: Mechanism, name: str | None = None) -> str:
-    """The mechanism itself as an OpenSim model, where OpenSim has its parts.
+    """The mechanism itself as an OpenSim model: each link a body (unit mass: kinematics only), the root
+    link welded to ground, each joint the OpenSim joint of :data:`EXACT_JOINTS` (its coordinates named by
+    :func:`exact_coordinate_names`, 0 in kneeopt's reference configuration), each closure the constraint
+    of :data:`EXACT_CLOSURES`, each named point a marker.
 
     Raises
     ------
     ModelError
-        A joint or closure OpenSim has no part for here (named), with the spline form to use instead.
+        A closure OpenSim has no constraint for here, or a name OpenSim cannot take (named), with the
+        spline form to use instead.
     """
+    _check_names(mech)
     bodies = [_body(link.name) for link in mech.links]
-    joints = [_weld(mech.root_link)]
-    hint = "; export the spline form instead (kneeopt export ... --osim OUT.osim without --exact)"
-    for j in mech.joints:
-        xyz, rpy = mech.joint_origin(j)
-        from ..geometry.rotations import matrix_from_rpy
-
-        R0 = matrix_from_rpy(rpy)
-        if j.type == "spherical" and j.pivot is not None:
-            P = np.eye(4)
-            P[:3, :3] = R0
-            P[:3, 3] = mech.point_xyz(j.pivot[0])
-            C = np.eye(4)
-            C[:3, 3] = mech.point_xyz(j.pivot[1])
-            coords = "".join(f'<Coordinate name="{escape(j.name)}_r{k}"><default_value>0</default_value>'
-                             f'<range>-3.1415926535897931 3.1415926535897931</range></Coordinate>' for k in "xyz")
-            joints.append(f'<BallJoint name="{escape(j.name)}"><socket_parent_frame>{escape(j.parent)}_offset'
-                          f'</socket_parent_frame><socket_child_frame>{escape(j.child)}_offset</socket_child_frame>'
-                          f'<coordinates>{coords}</coordinates>'
-                          f'<frames>{_offset(f"{j.parent}_offset", j.parent, P)}'
-                          f'{_offset(f"{j.child}_offset", j.child, C)}</frames></BallJoint>')
-        elif j.type == "fixed":
-            P = np.eye(4)
-            P[:3, :3] = R0
-            P[:3, 3] = xyz
-            joints.append(f'<WeldJoint name="{escape(j.name)}"><socket_parent_frame>{escape(j.parent)}_offset'
-                          f'</socket_parent_frame><socket_child_frame>/bodyset/{escape(j.child)}</socket_child_frame>'
-                          f'<frames>{_offset(f"{j.parent}_offset", j.parent, P)}</frames></WeldJoint>')
-        else:
-            raise ModelError(f"joint '{j.name}' ({j.type}{' without a pivot' if j.type == 'spherical' else ''}) "
-                             f"has no OpenSim counterpart in this export{hint}", source=mech.source)
-    constraints = []
-    for c in mech.closures:
-        loc = ""
-        if c.kind in ("distance", "coincident"):
-            l1, l2 = mech.point(c.point1).link, mech.point(c.point2).link
-            loc = (f"<socket_body_1>/bodyset/{escape(l1)}</socket_body_1><socket_body_2>/bodyset/{escape(l2)}"
-                   f"</socket_body_2><location_body_1>{_v(mech.point_xyz(c.point1))}</location_body_1>"
-                   f"<location_body_2>{_v(mech.point_xyz(c.point2))}</location_body_2>")
-        if c.kind == "distance":
-            constraints.append(f'<ConstantDistanceConstraint name="{escape(c.name)}">{loc}'
-                               f'<constant_distance>{_n(mech.value(c.length))}</constant_distance>'
-                               f'</ConstantDistanceConstraint>')
-        elif c.kind == "coincident":
-            constraints.append(f'<PointConstraint name="{escape(c.name)}">{loc}</PointConstraint>')
-        else:
-            raise ModelError(f"closure '{c.name}' of kind '{c.kind}' has no OpenSim constraint in this export{hint}",
-                             source=mech.source)
+    joints = [_weld(mech.root_link)] + [_exact_joint(mech, j) for j in mech.joints]
+    constraints = [_exact_constraint(mech, c) for c in mech.closures]
     markers, _ = _markers(mech, {link.name for link in mech.links})
     note = (f"kneeopt export of {mech.name}, the mechanism itself: "
             f"{len(mech.joints)} joint(s), {len(constraints)} constraint(s)")
     return _document(name or mech.name, bodies, joints, constraints, markers, note)
+
+
+def exact_coordinates(mech: Mechanism, q: FloatArray) -> dict[str, float]:
+    """The OpenSim coordinate values [rad, m] of :func:`mechanism_model`'s model at kneeopt's
+    configuration ``q`` (nq,): the same pose of every body."""
+    import pinocchio as pin
+
+    pm = mech.pinocchio
+    out: dict[str, float] = {}
+    for j in mech.joints:
+        names = exact_coordinate_names(j)
+        if not names:
+            continue
+        sl = pm.joints[j.name]
+        qj = np.asarray(q[sl.idx_q:sl.idx_q + sl.nq], dtype=float)
+        if j.type in ("revolute", "continuous", "prismatic"):
+            values = [float(qj[0])]
+        elif j.type == "spherical":
+            values = list(ball_coordinates(pin.XYZQUATToSE3(np.r_[0.0, 0.0, 0.0, qj]).rotation))
+        else:
+            X = pin.XYZQUATToSE3(qj)
+            values = list(ball_coordinates(X.rotation)) + [float(t) for t in X.translation]
+        out.update(zip(names, (float(v) for v in values)))
+    return out
 
 
 def ball_coordinates(R: FloatArray) -> FloatArray:
