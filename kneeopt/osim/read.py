@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
+from xml.sax.saxutils import escape
 
 import numpy as np
 
@@ -140,6 +141,23 @@ class _Xml:
         line = getattr(el, "sourceline", None)
         raise ModelError(message, source=self.source, element=f"line {line}: {label}" if line else label)
 
+    def name(self, el: Any) -> str:
+        """The element's ``name`` attribute, which OpenSim requires (refused when absent or empty)."""
+        name = el.get("name")
+        if not name:
+            self.fail(f"a <{el.tag}> without a name", el)
+        return str(name)
+
+    def unique(self, elements: list[Any], what: str) -> list[Any]:
+        """``elements``, each named (:meth:`name`) and no name twice (OpenSim's names are unique)."""
+        seen: dict[str, Any] = {}
+        for el in elements:
+            name = self.name(el)
+            if name in seen:
+                self.fail(f"{what} '{name}' is defined twice (lines {seen[name].sourceline} and {el.sourceline})", el)
+            seen[name] = el
+        return elements
+
     def text(self, el: Any, tag: str) -> str:
         child = el.find(tag)
         if child is None:
@@ -160,7 +178,10 @@ class _Xml:
 
 
 def _bodies(x: _Xml) -> list[str]:
-    return [b.get("name") for b in x.model.iterfind("BodySet/objects/Body")] + ["ground"]
+    bodies = x.unique(list(x.model.iterfind("BodySet/objects/Body")), "body")
+    if any(b.get("name") == "ground" for b in bodies):
+        x.fail("a body named 'ground' (OpenSim's ground is its own)", next(b for b in bodies if b.get("name") == "ground"))
+    return [x.name(b) for b in bodies] + ["ground"]
 
 
 def _frame(x: _Xml, joint_el: Any, path: str, depth: int = 0) -> Frame:
@@ -171,7 +192,7 @@ def _frame(x: _Xml, joint_el: Any, path: str, depth: int = 0) -> Frame:
         if name not in bodies:
             x.fail(f"frame '{path}' is not a body of the model; bodies: {', '.join(bodies)}", joint_el)
         return Frame(name, name, np.eye(4))
-    for f in joint_el.iterfind("frames/PhysicalOffsetFrame"):
+    for f in x.unique(list(joint_el.iterfind("frames/PhysicalOffsetFrame")), "offset frame"):
         if f.get("name") == name:
             if depth > 10:
                 x.fail("offset frames nest too deeply (a cycle?)", f)
@@ -230,7 +251,7 @@ def _read_function(x: _Xml, f: Any, axis_el: Any) -> tuple[str, tuple[float, ...
 def custom_joint_names(path: str | Path) -> list[str]:
     """Names of the model's ``CustomJoint``s."""
     x = _Xml(path)
-    return [j.get("name") for j in x.model.iterfind("JointSet/objects/CustomJoint")]
+    return [x.name(j) for j in x.model.iterfind("JointSet/objects/CustomJoint")]
 
 
 def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
@@ -243,7 +264,7 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
         the joint holds what this reader cannot read (the element is named).
     """
     x = _Xml(path)
-    joints = list(x.model.iterfind("JointSet/objects/*"))
+    joints = x.unique(list(x.model.iterfind("JointSet/objects/*")), "joint")
     el = next((j for j in joints if j.get("name") == joint), None)
     if el is None:
         custom = [j.get("name") for j in joints if j.tag == "CustomJoint"]
@@ -256,7 +277,8 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
     st = el.find("SpatialTransform")
     if st is None:
         x.fail("missing <SpatialTransform>", el)
-    coord_names = [c.get("name") for c in el.iterfind("coordinates/Coordinate")]
+    coord_names = [x.name(c) for c in x.unique(list(el.iterfind("coordinates/Coordinate")), "coordinate")]
+    x.unique(list(st.iterfind("TransformAxis")), "transform axis")
     axes = []
     for axis_name in ROTATIONS + TRANSLATIONS:
         ae = next((a for a in st.iterfind("TransformAxis") if a.get("name") == axis_name), None)
@@ -286,6 +308,8 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
     for ce in el.iterfind("coordinates/Coordinate"):
         name = ce.get("name")
         rng = x.floats(ce, "range", 2) if ce.find("range") is not None else (-math.pi, math.pi)
+        if rng[0] > rng[1]:
+            x.fail(f"<range>{x.text(ce, 'range')}</range>: the lower end is above the upper", ce)
         default = x.floats(ce, "default_value", 1)[0] if ce.find("default_value") is not None else 0.0
         rotational = any(a.coordinate == name for a in axes[:3])
         coordinates.append(Coordinate(name, (rng[0], rng[1]), default, rotational))
@@ -297,6 +321,11 @@ def read_custom_joint(path: str | Path, joint: str) -> CustomJoint:
 
 def _num(v: float) -> str:
     return repr(float(v)) if v != 0 else "0"
+
+
+def _q(name: str) -> str:
+    """A name as the text of an XML attribute (OpenSim's names may hold what XML escapes)."""
+    return escape(name, {'"': "&quot;"})
 
 
 def _origin(T: FloatArray) -> str:
@@ -351,13 +380,13 @@ def urdf_from_custom_joint(cj: CustomJoint, name: str | None = None, comment: st
     for a in moving:
         joint_of.setdefault(a.name, f"{cj.name}_{a.name}")
     links = [parent] + [f"{cj.name}_{a.name}_link" for a in moving] + [child]
-    lines = [f'<robot name="{name or cj.name}">']
+    lines = [f'<robot name="{_q(name or cj.name)}">']
     if comment:
-        lines.insert(0, f"<!-- {comment} -->")
-    lines += [f'  <link name="{n}"/>' for n in links]
+        lines.insert(0, f"<!-- {comment.replace('--', '- -')} -->")
+    lines += [f'  <link name="{_q(n)}"/>' for n in links]
     coordinate_joints = set(joint_of.values()) & {c.name for c in cj.coordinates}
     lonely = [c for c in cj.coordinates if c.name not in coordinate_joints]
-    lines += [f'  <link name="{c.name}_coordinate"/>' for c in lonely]
+    lines += [f'  <link name="{_q(c.name)}_coordinate"/>' for c in lonely]
 
     def limit(c: Coordinate) -> str:
         return f'<limit lower="{_num(c.range[0])}" upper="{_num(c.range[1])}" effort="0" velocity="0"/>'
@@ -367,18 +396,19 @@ def urdf_from_custom_joint(cj: CustomJoint, name: str | None = None, comment: st
         jn = joint_of[a.name]
         jtype = "revolute" if a.kind == "rotation" else "prismatic"
         lim = limit(cj.coordinate(jn)) if jn in coordinate_joints else ""
-        lines.append(f'  <joint name="{jn}" type="{jtype}"><parent link="{links[i]}"/><child link="{links[i + 1]}"/>'
+        lines.append(f'  <joint name="{_q(jn)}" type="{jtype}"><parent link="{_q(links[i])}"/>'
+                     f'<child link="{_q(links[i + 1])}"/>'
                      f'{_origin(prev_T)}<axis xyz="{" ".join(_num(v) for v in a.axis)}"/>{lim}</joint>')
         prev_T = np.eye(4)
     from ..geometry.transforms import inverse_pose
 
     T_end = prev_T @ inverse_pose(cj.child.T)  # the child body in the frame M the axes move
-    lines.append(f'  <joint name="{cj.name}_child_offset" type="fixed"><parent link="{links[-2]}"/>'
-                 f'<child link="{child}"/>{_origin(T_end)}</joint>')
+    lines.append(f'  <joint name="{_q(cj.name)}_child_offset" type="fixed"><parent link="{_q(links[-2])}"/>'
+                 f'<child link="{_q(child)}"/>{_origin(T_end)}</joint>')
     for c in lonely:
         jtype = "revolute" if c.rotational else "prismatic"
-        lines.append(f'  <joint name="{c.name}" type="{jtype}"><parent link="{parent}"/>'
-                     f'<child link="{c.name}_coordinate"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/>'
+        lines.append(f'  <joint name="{_q(c.name)}" type="{jtype}"><parent link="{_q(parent)}"/>'
+                     f'<child link="{_q(c.name)}_coordinate"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/>'
                      f'{limit(c)}</joint>')
     femur_tibia = ""
     femur_origin: FloatArray | None = None
@@ -387,14 +417,14 @@ def urdf_from_custom_joint(cj: CustomJoint, name: str | None = None, comment: st
         # femur body's: OpenSim puts the femur's origin at the hip, whose place in the tibia frame is no knee
         # translation
         femur_origin = _child_origin_at_zero(cj, moving)
-        femur_tibia = f' femur="{parent}" tibia="{child}"'
+        femur_tibia = f' femur="{_q(parent)}" tibia="{_q(child)}"'
     elif "tibia" in parent.lower() and "femur" in child.lower():
-        femur_tibia = f' femur="{child}" tibia="{parent}"'
+        femur_tibia = f' femur="{_q(child)}" tibia="{_q(parent)}"'
     side = "left" if cj.name.endswith("_l") else "right"
-    lines.append(f'  <kneeopt version="1" fixed="{parent}" moving="{child}"{femur_tibia}'
+    lines.append(f'  <kneeopt version="1" fixed="{_q(parent)}" moving="{_q(child)}"{femur_tibia}'
                  f'{f" side={chr(34)}{side}{chr(34)}" if femur_tibia else ""}>')
     if femur_origin is not None:
-        lines.append(f'    <bone link="{parent}" origin="{" ".join(_num(v) for v in femur_origin)}"/>')
+        lines.append(f'    <bone link="{_q(parent)}" origin="{" ".join(_num(v) for v in femur_origin)}"/>')
     first = cj.coordinates[0].name
     for a in moving:
         jn = joint_of[a.name]
@@ -411,7 +441,7 @@ def urdf_from_custom_joint(cj: CustomJoint, name: str | None = None, comment: st
         else:
             n = len(v) // 2
             attrs = f'x="{" ".join(_num(t) for t in v[:n])}" y="{" ".join(_num(t) for t in v[n:])}"'
-        lines.append(f'    <closure name="{a.name}" type="coupling" joint="{jn}" driver="{driver}" '
+        lines.append(f'    <closure name="{_q(a.name)}" type="coupling" joint="{_q(jn)}" driver="{_q(driver)}" '
                      f'function="{a.function}" {attrs}/>')
     lines.append("  </kneeopt>\n</robot>\n")
     return "\n".join(lines)
