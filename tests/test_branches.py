@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from helpers import ROOT, SPHERICAL_URDF
+from helpers import ROOT, SPHERICAL_URDF, assert_says
 
 from kneeopt.cli import main
 from kneeopt.errors import InfeasiblePoseError, ModelError
@@ -234,7 +234,7 @@ def test_no_real_solution_names_the_fold_continuation_reached():
         solver.solve(-95 * DEG)
     msg = str(e.value)
     assert "Newton from the reference pose failed" in msg
-    assert "continuation from the reference pose (flexion = 0 deg) reached a fold at -15.1196 deg" in msg
+    assert_says(msg, "continuation from the reference pose (flexion = 0 deg) reached a fold at -15.1196 deg")
     assert msg.endswith("before -95 deg")
     assert e.value.fold / DEG == pytest.approx(-15.12, abs=0.01)
 
@@ -277,7 +277,7 @@ def test_cli_names_the_fold_and_the_values_past_it(tmp_path, capsys):
                  "--out", str(out), "--no-figure"])
     assert code == 0  # rows of one branch, the fold named: a valid result
     err = capsys.readouterr().err
-    assert "15 value(s) past the fold at -15.12 deg: -20, -25, -30" in err
+    assert_says(err, "15 value(s) past the fold at -15.12 deg: -20, -25, -30")
     summary = json.loads((out / "sweep.json").read_text())
     (fold,) = summary["folds_deg"]
     assert fold == pytest.approx(-15.12, abs=0.01)
@@ -318,7 +318,8 @@ def test_cli_no_real_solution_past_the_fold_is_an_error(tmp_path, capsys):
                  "--out", str(tmp_path / "N"), "--no-figure"])
     assert code == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "past the fold at -15.1196 deg" in err[0]
+    assert len(err) == 1
+    assert_says(err[0], "past the fold at -15.1196 deg")
 
 
 # ---------------------------------------------------------------- the sphere_plane normal's sense
@@ -344,4 +345,5 @@ def test_a_normal_pointing_into_its_body_is_an_error(tmp_path, capsys):
                  "--out", str(tmp_path / "F"), "--no-figure"])
     assert code == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "medial" in err[0] and "-20.8 mm" in err[0] and "flipped.urdf" in err[0]
+    assert len(err) == 1 and "medial" in err[0] and "flipped.urdf" in err[0]
+    assert_says(err[0], "-20.8 mm")
