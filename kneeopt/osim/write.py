@@ -11,9 +11,12 @@ Two forms:
   the splines depart from kneeopt's motion: :attr:`SplineExport.error_mm` and
   :attr:`SplineExport.error_deg` say by how much, measured against kneeopt's poses between
   every two knots.
-- :func:`mechanism_model`, where OpenSim has the parts: a spherical joint with a pivot as a
-  ``BallJoint``, a fixed joint as a ``WeldJoint``, each ``distance`` closure as a
-  ``ConstantDistanceConstraint`` and each ``coincident`` closure as a ``PointConstraint``.
+- :func:`mechanism_model`, the mechanism itself where OpenSim has the parts: every link a body,
+  each joint the OpenSim joint that moves as it does (:data:`EXACT_JOINTS`: revolute joints as
+  ``PinJoint``s, prismatic ones as ``SliderJoint``s, spherical as ``BallJoint``s, floating as
+  ``FreeJoint``s, fixed as ``WeldJoint``s), each closure the constraint that holds as it does
+  (:data:`EXACT_CLOSURES`); :func:`exact_coordinates` gives the model's coordinates at a
+  kneeopt configuration.
 
 Both carry the named points of the bodies they keep as markers. Numbers are written in the
 shortest form that reads back exactly.
