@@ -280,7 +280,7 @@ OSIM_DAMAGE: dict[str, tuple[Callable[[str], str | bytes], tuple[str, ...]]] = {
     "missing_transform_axis": (_sub(r"<TransformAxis name=\"translation3\">.*?</TransformAxis>", "", re.S),
                                ("missing <TransformAxis name='translation3'>",)),
     "transform_axis_twice": (_sub(r"<TransformAxis name=\"translation3\">", '<TransformAxis name="translation2">'),
-                             ("2 <TransformAxis name='translation2'>",)),
+                             ("transform axis 'translation2' is defined twice",)),
     "zero_axis": (_sub(r"<axis>[^<]*</axis>", "<axis>0 0 0</axis>"), ("the axis must not be zero",)),
     "unknown_axis_coordinate": (_sub(r"<TransformAxis name=\"rotation1\"><coordinates>knee_angle_r<",
                                      '<TransformAxis name="rotation1"><coordinates>hip_flexion<'),
@@ -289,7 +289,7 @@ OSIM_DAMAGE: dict[str, tuple[Callable[[str], str | bytes], tuple[str, ...]]] = {
                        ("coordinates: none",)),
     "no_spatial_transform": (_sub(r"<SpatialTransform>.*?</SpatialTransform>", "", re.S),
                              ("missing <SpatialTransform>",)),
-    "joint_twice": (_duplicate_joint, ("2 joints are named 'opensim_gait2392_knee_joint'",)),
+    "joint_twice": (_duplicate_joint, ("joint 'opensim_gait2392_knee_joint' is defined twice",)),
 }
 
 for _name, (_change, _expect) in OSIM_DAMAGE.items():

@@ -8,7 +8,7 @@ import tomllib
 
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import ROOT, assert_says
 from osim_support import opensim_call, opensim_poses, require_opensim
 from scipy.optimize import brentq
 
@@ -93,9 +93,10 @@ def test_spline_export_refuses_knots_without_a_pose(spherical):
 
 
 def test_exact_export_needs_parts_opensim_has():
-    coupled = load_mechanism(project_urdf_file("opensim_gait2392_knee.urdf"))
-    with pytest.raises(ModelError, match="joint 'knee_r_translation1' .* has no OpenSim counterpart"):
-        mechanism_model(coupled)
+    """A sphere-on-plane contact has no OpenSim constraint (more in tests/test_osim_exact.py)."""
+    contacts = load_mechanism(project_urdf_file("feikes2003.urdf"))
+    with pytest.raises(ModelError, match="closure 'medial' of kind 'sphere_plane' has no OpenSim constraint"):
+        mechanism_model(contacts)
 
 
 def test_export_command(tmp_path, capsys):
@@ -107,7 +108,7 @@ def test_export_command(tmp_path, capsys):
                  "--figure", str(fig)]) == 0
     assert fig.read_bytes()[:4] == b"\x89PNG"
     msg = capsys.readouterr().out
-    assert "spline error between the knots 0.0127 mm, 0.0837 deg" in msg
+    assert_says(msg, "spline error between the knots 0.0127 mm, 0.0837 deg")  # to a unit of the last digit
     assert "<CustomJoint" in out.read_text()
     bad = tmp_path / "bad.osim"
     assert main(["export", str(SPHERICAL), "--osim", str(bad), "--start", "50", "--stop", "85"]) == 1
