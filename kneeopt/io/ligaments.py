@@ -52,7 +52,7 @@ class Bundle:
         """The bundle's attachment on ``body`` [m] (its first point there)."""
         for b, p in zip(self.bodies, self.points):
             if b == body:
-                return p
+                return np.asarray(p, float)
         raise DataError(f"bundle '{self.name}' has no point on '{body}' (its points are on {', '.join(self.bodies)})")
 
     def length(self, poses: dict[str, FloatArray]) -> FloatArray:

@@ -84,14 +84,14 @@ class ArticularGap:
 
     def tibia_part(self, compartment: str) -> FloatArray:
         """The tibial sheet's vertices of a compartment [m], tibia frame."""
-        return self._parts[compartment]
+        return np.asarray(self._parts[compartment], float)
 
     def femur_part(self, compartment: str) -> FloatArray:
         """The femoral sheet's vertices of a compartment [m], femur frame (split by the femur frame's z on the
         same side as the tibia's lateral direction: the bones' frames agree near extension)."""
         v = self.femur.vertices
         s = v @ self._lateral
-        return v[s < 0] if compartment == "medial" else v[s >= 0]
+        return np.asarray(v[s < 0] if compartment == "medial" else v[s >= 0], float)
 
     def femoral_signed_distances(self, T_tibia_femur: npt.ArrayLike, points_femur: FloatArray,
                                  within: float = np.inf) -> FloatArray:

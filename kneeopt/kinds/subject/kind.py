@@ -140,13 +140,14 @@ def summary_lines(res: SubjectResult) -> list[str]:
         lines.append(f"{model:>10} vs MRI rms: adduction {r['adduction_deg']:.3f} deg, rotation {r['rotation_deg']:.3f} "
                      f"deg, px {r['px_mm']:.3f} mm, py {r['py_mm']:.3f} mm, pz {r['pz_mm']:.3f} mm")
     cal = res.calibration
-    for f in cal.folds:
-        r, a0 = f.test_rms, f.anatomical_test_rms
-        lines.append(f"calibrated on {f.fit} ({len(f.fit_frames)} frames), on {f.test} ({len(f.test_frames)}): rms "
+    for fold in cal.folds:
+        r, a0 = fold.test_rms, fold.anatomical_test_rms
+        lines.append(f"calibrated on {fold.fit} ({len(fold.fit_frames)} frames), on {fold.test} "
+                     f"({len(fold.test_frames)}): rms "
                      + ", ".join(f"{k.split('_')[0]} {r[k]:.3f}" for k in COORDINATES)
                      + " (anatomical " + ", ".join(f"{a0[k]:.3f}" for k in COORDINATES) + ") deg/mm")
     moved = max((abs(cal.parameters_mm[n] - cal.anatomical_mm[n]) for n in cal.parameters_mm), default=0.0)
-    lines.append(f"calibrated on all frames: rms " + ", ".join(f"{k.split('_')[0]} {cal.rms_all[k]:.3f}" for k in COORDINATES)
+    lines.append("calibrated on all frames: rms " + ", ".join(f"{k.split('_')[0]} {cal.rms_all[k]:.3f}" for k in COORDINATES)
                  + f" deg/mm; geometry moved up to {moved:.3f} mm (bound {cal.bound_mm:g} mm; {len(cal.at_bound)} "
                  f"parameter(s) at the bound)")
     lines.append(f"mechanism's flexion interval(s): {p.interval_deg} deg; cartilage check over "

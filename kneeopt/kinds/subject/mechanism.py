@@ -9,7 +9,7 @@ reported: it is how far the fitted surfaces are from touching in the measured po
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,7 +48,7 @@ def _v(x: FloatArray) -> str:
 
 
 def subject_urdf(name: str, femur: str, tibia: str, side: str, T_ref: FloatArray, contacts: Sequence[Contact],
-                 fibres: Sequence[Fibre], meshes: dict[str, Sequence[Path]] | None = None,
+                 fibres: Sequence[Fibre], meshes: Mapping[str, Sequence[Path]] | None = None,
                  comment: str = "") -> str:
     """The URDF text of the subject's knee (SI).
 
