@@ -94,3 +94,24 @@ def test_cartilage_along_the_motion_agrees_with_coal_and_the_mri_frames_check(ru
     assert -0.40 < c["mri_max_penetration_mm"]["medial"] < -0.25  # a 0.3 mm gap medially at every MRI frame
     assert 0.75 < c["mri_max_penetration_mm"]["lateral"] < 0.85
     assert c["max_penetration_mm"]["lateral"] < 1.5  # the mechanism does not drive one bone into the other
+
+
+def test_the_shipped_calibrated_knee_is_what_the_run_writes(run):
+    """urdf/lenhart2015_subject_calibrated.urdf (her walk's knee) holds the run's calibrated numbers."""
+    _, out, _ = run
+    shipped = kneeopt.load(ROOT / "urdf" / "lenhart2015_subject_calibrated.urdf")
+    written = kneeopt.load(out / "jam_lenhart2015_subject_calibrated.urdf")
+    assert shipped.parameter_names == written.parameter_names
+    assert np.abs(shipped.parameter_vector() - written.parameter_vector()).max() < 1e-6  # [m, rad]
+
+
+def test_her_walk_through_her_own_knee(tmp_path):
+    """MKO of her overground walk with her calibrated knee: every frame solved, closed, and as close to the
+    markers as the hinge (docs/subject.md: 10.08 against 10.12 mm)."""
+    report = kneeopt.solve(ROOT / "problems" / "jam_lenhart2015_overground_subject.toml", tmp_path / "walk")
+    fit = report.result.fit
+    assert report.status == "solved"
+    assert int(fit.solved.sum()) == 515
+    assert np.nanmax(fit.closure_mm[fit.solved]) < 1e-7  # mm
+    d = fit.marker_mm[fit.solved]
+    assert np.sqrt(np.nanmean(d * d)) < 11.0  # mm

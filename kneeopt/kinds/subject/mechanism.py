@@ -64,8 +64,9 @@ def subject_urdf(name: str, femur: str, tibia: str, side: str, T_ref: FloatArray
         return f'  <link name="{body}">\n{vis}  </link>\n'
 
     out = ['<?xml version="1.0"?>\n']
-    if comment:
-        out.append("<!--\n" + "\n".join("  " + line for line in comment.strip().splitlines()) + "\n-->\n")
+    if comment:  # XML comments may not hold "--"
+        lines = comment.replace("--", "- -").strip().splitlines()
+        out.append("<!--\n" + "\n".join("  " + line for line in lines) + "\n-->\n")
     out.append(f'<robot name="{name}">\n')
     out.append(link(tibia))
     out.append(link(femur))

@@ -280,7 +280,12 @@ def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> Calibration:
     after = mech.display_parameters(names)
     bound = spec.calibration_bound * 1e3
     at_bound = [n for n in names if abs(abs(after[n] - before[n]) - bound) < 1e-3]
-    return Calibration(bound, status, after, before, at_bound, rms_all, folds, mechanism_to_urdf(mech), t_total)
+    source = spec.source.name.replace("--", "- -")  # XML comments may not hold "--"
+    text = mechanism_to_urdf(mech).replace(f'<robot name="{spec.name}_anatomical">', f"<!--\n  The knee of the subject "
+        f"of {source} calibrated against her MRI (all {len(flex)} frames), every geometric parameter within "
+        f"{bound:g} mm of its anatomical value\n  ({spec.name}_anatomical.urdf). Written by kneeopt's subject kind. "
+        f'SI units.\n-->\n<robot name="{spec.name}_calibrated">', 1)
+    return Calibration(bound, status, after, before, at_bound, rms_all, folds, text, t_total)
 
 
 def _check_values(spec: SubjectSpec) -> FloatArray:
