@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ...geometry import Anatomy
+from ...motion import Motion
 from ..registry import ProblemKind, Progress, RunReport, Table, register_kind
 from .run import COORDINATES, SubjectResult, run_subject
 from .spec import SubjectSpec, load_subject_table
@@ -121,7 +123,18 @@ def write_subject(res: SubjectResult, out_dir: str | os.PathLike[str]) -> list[P
             atomic_write_text(out / "fibres.csv", _fibres_csv(res)),
             atomic_write_text(out / "prediction.csv", _prediction_csv(res)),
             atomic_write_text(out / "cartilage.csv", _cartilage_csv(res)),
-            atomic_write_text(out / "ligaments.csv", _ligaments_csv(res))]
+            atomic_write_text(out / "ligaments.csv", _ligaments_csv(res)),
+            mri_motion(res).to_csv(out / "mri_motion.csv")]
+
+
+def mri_motion(res: SubjectResult) -> Motion:
+    """Her MRI as a motion of the femur in the tibia frame with its flexion as the driver: `kneeopt show
+    NAME_anatomical.urdf --motion mri_motion.csv` solves the mechanism at each frame's flexion and draws the MRI's
+    pose beside it as a ghost."""
+    spec = res.spec
+    poses = res.prediction_poses
+    return Motion(poses, driver=np.radians(res.prediction.flexion_deg), driver_name="flexion", driver_unit="rad",
+                  fixed_frame=spec.tibia, moving_frame=spec.femur, anatomy=Anatomy(spec.femur, spec.tibia, spec.side))
 
 
 def summary_lines(res: SubjectResult) -> list[str]:

@@ -137,6 +137,7 @@ class SubjectResult:
     calibration: Calibration
     cartilage: CartilageCheck
     ligaments: LigamentStrains
+    prediction_poses: FloatArray = field(default_factory=lambda: np.zeros((0, 4, 4)))  # the MRI's, (n, 4, 4) [m]
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -377,4 +378,4 @@ def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectR
     status = "solved" if pred.unsolved == 0 else f"{pred.unsolved} MRI frame(s) outside the mechanism's flexion range"
     if cal.status != "solved":
         status = f"calibration: {cal.status}"
-    return SubjectResult(status, spec, ana, pred, cal, cart, ligs, timings)
+    return SubjectResult(status, spec, ana, pred, cal, cart, ligs, inp.mri_poses, timings)
