@@ -57,6 +57,14 @@ Types = type | tuple[type, ...]
 Progress = Callable[[int, int], None]
 
 
+def closest_hint(word: str, valid: Collection[str]) -> str:
+    """`` (did you mean 'x'?)`` for the entry of ``valid`` closest to ``word`` (difflib), or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(valid), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
 class Table:
     """A TOML table with its dotted path, for validated reading.
 
@@ -69,6 +77,8 @@ class Table:
         self.path = path
         self._read: set[str] = set()
         self._allowed: set[str] = set()
+        #: the sub-tables read through :meth:`table`, by key
+        self.children: dict[str, Table] = {}
 
     def key(self, k: str) -> str:
         return f"{self.path}.{k}" if self.path else k
@@ -169,7 +179,12 @@ class Table:
         v = self.data[k]
         if not isinstance(v, dict):
             self.fail(k, f"must be a table, got {type(v).__name__}")
-        return Table(v, self.source, self.key(k))
+        child = self.children[k] = Table(v, self.source, self.key(k))
+        return child
+
+    def valid_keys(self) -> list[str]:
+        """The keys this table's reader asked for (read or given a default), sorted."""
+        return sorted(self._allowed)
 
     def keys(self) -> list[str]:
         return list(self.data)
@@ -184,7 +199,8 @@ class Table:
         extra = [k for k in self.data if k not in self._read]
         if extra:
             valid = sorted(self._allowed)
-            self.fail(extra[0], f"unknown key; valid here: {', '.join(valid) if valid else '(none)'}")
+            self.fail(extra[0], f"unknown key; valid here: {', '.join(valid) if valid else '(none)'}"
+                      + closest_hint(extra[0], valid))
 
     @overload
     def path_value(self, k: str) -> Path: ...
@@ -283,7 +299,12 @@ def read_problem_table(path: str | os.PathLike[str]) -> Table:
 
 def load_problem(path: str | os.PathLike[str]) -> LoadedProblem:
     """Read and validate a problem file; the kind is the file's top-level ``kind``."""
-    t = read_problem_table(path)
+    return load_problem_table(read_problem_table(path))
+
+
+def load_problem_table(t: Table) -> LoadedProblem:
+    """Validate a problem file's table ``t`` (:func:`read_problem_table`) by the kind it names; ``t`` keeps
+    the keys its kind read (:meth:`Table.valid_keys`, :attr:`Table.children`)."""
     _import_kinds()
     kind_name = t.require("kind", str, choices=sorted(_KINDS))
     kind = _KINDS[kind_name]

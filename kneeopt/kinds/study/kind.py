@@ -56,8 +56,9 @@ def run_study(spec: StudySpec, out_dir: Path, progress: bool = True) -> StudyRes
         from ...errors import DataError
 
         raise DataError(f"{store.path}: a task is recorded twice; the store is damaged")
-    summary, rows = SUMMARIES[spec.task](spec, table) if table else ({}, [])
     done = int((table["outcome"] == "done").sum()) if table else 0
+    # a summary needs a done task's columns; the table of a grid's solves lists failed tasks too
+    summary, rows = SUMMARIES[spec.task](spec, table) if table and (done or spec.task == "solve") else ({}, [])
     status = "solved" if done and len(table["task_id"]) == len(tasks) else (
         f"{done} of {len(tasks)} tasks done" if done else f"all {len(tasks)} tasks failed")
     return StudyResult(spec, stats, table, summary, status, rows)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ...units import DEG, MM
 from .reuse import reusable_nlp, solve_as, solve_with
-from .spec import StudySpec
+from .spec import POSE_TOL_DEG, StudySpec, load_overridden
 
 if TYPE_CHECKING:
     from ...model.mechanism import Mechanism
@@ -255,7 +255,7 @@ def _flexion_index(base: EstimationSpec, flexion_deg: tuple[float, ...] | list[f
     idx = []
     for a in flexion_deg:
         k = int(np.argmin(np.abs(have - a)))
-        if abs(have[k] - a) > 1e-6:
+        if abs(have[k] - a) > POSE_TOL_DEG:
             raise DataError(f"no reference pose at {a:g} deg; the base has {', '.join(f'{h:.6g}' for h in have)} deg")
         idx.append(k)
     return idx
@@ -403,34 +403,14 @@ def run_bootstrap(ctx: StudyContext, payload: Payload) -> Record:
 # ---- any problem, solved by its kind
 
 
-def apply_overrides(data: dict[str, Any], overrides: Mapping[str, object]) -> dict[str, Any]:
-    """A deep copy of TOML ``data`` with dotted keys set (tables made as needed)."""
-    import copy
-
-    out: dict[str, Any] = copy.deepcopy(data)
-    for dotted, v in overrides.items():
-        d = out
-        parts = dotted.split(".")
-        for p in parts[:-1]:
-            d = d.setdefault(p, {})
-        d[parts[-1]] = v
-    return out
-
-
 def run_solve(ctx: StudyContext, payload: Payload) -> Record:
     """The base problem with ``overrides`` written over its keys, loaded and run by its own kind."""
     import json
     import tempfile
     from pathlib import Path
 
-    from ..registry import Table, read_problem_table
-
     base = ctx.spec.base
-    t = read_problem_table(base.source)
-    table = Table(apply_overrides(t.data, payload["overrides"]), base.source)
-    table.require("kind", str)
-    spec = base.kind.load(table, base.source)
-    table.done()
+    spec = load_overridden(base, payload["overrides"])
     with tempfile.TemporaryDirectory(prefix="kneeopt-task-") as tmp:
         report = base.kind.run(spec, Path(tmp))
         doc = json.loads((Path(tmp) / "result.json").read_text(encoding="utf-8"))
