@@ -61,7 +61,7 @@ def closest_hint(word: str, valid: Collection[str]) -> str:
     """`` (did you mean 'x'?)`` for the entry of ``valid`` closest to ``word`` (difflib), or ''."""
     import difflib
 
-    close = difflib.get_close_matches(word, list(valid), n=1)
+    close = difflib.get_close_matches(word, list(valid), n=1, cutoff=0.5)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 

@@ -357,34 +357,44 @@ def _names_key(message: str, parts: list[str]) -> bool:
     return any(f"key '{'.'.join(parts[:i])}': unknown key" in message for i in range(1, len(parts) + 1))
 
 
+def _trial_refusal(base: LoadedProblem, key: str, value: object) -> str | None:
+    """Why the base's kind refuses its file with ``key`` set to ``value``, or None (it reads it)."""
+    try:
+        load_overridden(base, {key: value})
+    except ProblemFileError as exc:
+        return str(exc)
+    return None
+
+
 def check_grid_keys(t: Table, values: dict[str, list[Any]], base: LoadedProblem, base_table: Table) -> None:
     """Refuse a grid key the base's kind does not read, naming the closest valid key and its table's keys.
 
     A key the base's reading did not meet (one read only for some values of other keys, or a new entry of a
-    table of names) is tried: the base read with that key set to its first value; only the kind's own
-    'unknown key' refuses it (a refused value is the task's failure, recorded with the other tasks)."""
+    table of names) is tried: the base read with that key set to its first value. The kind's refusal of the key
+    itself refuses it; one of a value of a key the kind reads is the task's failure, recorded with its error."""
     where = f"the base {base.source} (kind '{base.kind.name}')"
     for k in values:
         parts = k.split(".")
         if k == "kind":
             t.fail("values", f"\"kind\": a grid cannot change the kind of {where}")
-        if not all(parts):
+        if not all(p.strip() for p in parts):
             t.fail("values", f"\"{k}\" is not a dotted key of {where} (an empty part)")
         node, i, why = _where_key(base_table, parts)
         if why is None:
             continue
         if why == "value":
             t.fail("values", f"\"{k}\": '{'.'.join(parts[:i + 1])}' is a value in {where}, not a table")
-        try:
-            load_overridden(base, {k: values[k][0]})
+        refusal = _trial_refusal(base, k, values[k][0])
+        if refusal is None:
             continue
-        except ProblemFileError as exc:
-            if not _names_key(str(exc), parts):
-                continue
-        valid = node.valid_keys()
-        table_name = f"[{node.path}]" if node.path else "the top level"
-        t.fail("values", f"\"{k}\" is not a key of {where}{closest_hint(k, _all_keys(base_table))}; "
-                         f"valid in {table_name}: {', '.join(valid) if valid else '(none)'}")
+        if _names_key(refusal, parts):
+            valid = node.valid_keys()
+            table_name = f"[{node.path}]" if node.path else "the top level"
+            t.fail("values", f"\"{k}\" is not a key of {where}{closest_hint(k, _all_keys(base_table))}; "
+                             f"valid in {table_name}: {', '.join(valid) if valid else '(none)'}")
+        own = f"key '{k}': "
+        if own in refusal:
+            t.fail("values", f"\"{k}\" of {where}: {refusal.split(own, 1)[1]}")
 
 
 # --------------------------------------------------------------------------- the study file
