@@ -152,7 +152,8 @@ class Table:
         v = self.number(k, minimum=minimum, maximum=maximum)
         if v != int(v):
             self.fail(k, f"{v:g} is not a whole number")
-        return int(v)
+        raw = self.data[k]
+        return raw if isinstance(raw, int) and not isinstance(raw, bool) else int(v)  # a TOML integer exactly
 
     def numbers(self, k: str, default: list[float] | Literal[_Missing.MISSING] = _MISSING) -> list[float]:
         """A list of finite numbers, or ``default`` when the key is absent."""
