@@ -148,7 +148,7 @@ refused("samples_text", study(design='kind = "monte_carlo"\nsamples = "2"'), "ke
 refused("max_tasks_below_the_design", study(top="max_tasks = 1"), "key 'design.samples'", "max_tasks = 1;")
 refused("max_tasks_zero", study(top="max_tasks = 0"), "key 'max_tasks'", "below the minimum")
 refused("max_tasks_text", study(top='max_tasks = "many"'), "key 'max_tasks'")
-refused("design_missing", 'kind = "study"\nbase = "%s"\ntask = "sweep"\n' % E20, "key 'design'", "missing")
+refused("design_missing", f'kind = "study"\nbase = "{E20}"\ntask = "sweep"\n', "key 'design'", "missing")
 refused("design_unknown_kind", study(design='kind = "latin"\nsamples = 2'), "key 'design.kind'", "saltelli")
 refused("design_not_for_the_task", study(design='kind = "grid"\n[design.values]\n"solver.tol" = [1e-8]'),
         "key 'design.kind'", "takes design saltelli or monte_carlo")
