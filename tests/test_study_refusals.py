@@ -200,3 +200,15 @@ def test_a_worker_reading_the_study_by_its_path_refuses_the_same(tmp_path):
     write(tmp_path, "b.toml", study("a.toml"))
     rec = execute_task(str(a), "0" * 64, Task(0, {"delta_mm": [0.0]}))
     assert rec["outcome"] == "failed" and "ProblemFileError" in rec["error"] and "cycle" in rec["error"]
+
+
+def test_grid_values_the_base_refuses_fail_their_tasks_and_the_status_names_the_first(tmp_path):
+    """A value (not a key) the base's kind refuses is each task's failure, recorded; when every task failed the
+    study's status gives the first error, not only the count."""
+    p = write(tmp_path, "g.toml", grid('"mechanism" = ["nothing.urdf", "none.urdf"]'))
+    res = kneeopt.solve(p, tmp_path / "out")
+    t = res.result.table
+    assert list(t["outcome"]) == ["failed", "failed"]
+    assert "nothing.urdf" in t["error"][0] and "none.urdf" in t["error"][1]
+    assert res.status.startswith("all 2 tasks failed (the first: task 0: ProblemFileError: ")
+    assert "key 'mechanism'" in res.status and "nothing.urdf" in res.status

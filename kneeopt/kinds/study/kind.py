@@ -46,6 +46,12 @@ def with_execution(lp: LoadedProblem, workers: int | None = None, scheduler: str
     return lp
 
 
+def first_error(table: TaskTable) -> str:
+    """``' (the first: ERROR)'`` of a task table's first failed task, or '' (none recorded)."""
+    errors = [e for e in table.get("error", []) if e] if table else []
+    return f" (the first: {errors[0]})" if errors else ""
+
+
 def run_study(spec: StudySpec, out_dir: Path, progress: bool = True) -> StudyResult:
     tasks = make_tasks(spec)
     store = TaskStore(OutputFolder.folder_of(out_dir), spec.name, spec.fingerprint, spec.batch)
@@ -60,7 +66,7 @@ def run_study(spec: StudySpec, out_dir: Path, progress: bool = True) -> StudyRes
     # a summary needs a done task's columns; the table of a grid's solves lists failed tasks too
     summary, rows = SUMMARIES[spec.task](spec, table) if table and (done or spec.task == "solve") else ({}, [])
     status = "solved" if done and len(table["task_id"]) == len(tasks) else (
-        f"{done} of {len(tasks)} tasks done" if done else f"all {len(tasks)} tasks failed")
+        f"{done} of {len(tasks)} tasks done" if done else f"all {len(tasks)} tasks failed{first_error(table)}")
     return StudyResult(spec, stats, table, summary, status, rows)
 
 
