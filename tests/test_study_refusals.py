@@ -212,3 +212,22 @@ def test_grid_values_the_base_refuses_fail_their_tasks_and_the_status_names_the_
     assert "nothing.urdf" in t["error"][0] and "none.urdf" in t["error"][1]
     assert res.status.startswith("all 2 tasks failed (the first: task 0: ProblemFileError: ")
     assert "key 'mechanism'" in res.status and "nothing.urdf" in res.status
+
+
+def test_a_saltelli_n_not_a_power_of_two_is_said_once_when_read(tmp_path):
+    import warnings
+
+    from kneeopt.errors import KneeoptWarning
+
+    p = write(tmp_path, "s3.toml", study(E20, design='kind = "saltelli"\nsamples = 3\nparameters = ["d11"]'))
+    with pytest.warns(KneeoptWarning, match=r"key 'design.samples': Saltelli's N = 3 is not a power of 2.*N = 2 or 4"):
+        spec = load_problem(p).spec
+    from kneeopt.kinds.study.tasks import make_tasks
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # SALib's own warning is not repeated when the tasks are made
+        assert len(make_tasks(spec)) == 3 * 4
+    p4 = write(tmp_path, "s4.toml", study(E20, design='kind = "saltelli"\nsamples = 4\nparameters = ["d11"]'))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_problem(p4)

@@ -51,6 +51,7 @@ import copy
 import hashlib
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +59,7 @@ from typing import Any
 
 import numpy as np
 
+from ...errors import KneeoptWarning
 from ...units import DEG
 from ..registry import LoadedProblem, ProblemFileError, Table, closest_hint, load_problem_table, read_problem_table
 
@@ -131,6 +133,10 @@ def read_design(t: Table, task: str, base: LoadedProblem, max_tasks: int) -> Des
     samples = 0
     if kind != "grid":
         samples = t.integer("samples", minimum=1, maximum=None)
+    if kind == "saltelli" and samples & (samples - 1):
+        warnings.warn(f"{t.source}: key '{t.key('samples')}': Saltelli's N = {samples} is not a power of 2, which "
+                      f"the balance of the Sobol' sequence needs; N = {1 << (samples.bit_length() - 1)} or "
+                      f"{1 << samples.bit_length()} keeps it", KneeoptWarning, stacklevel=2)
     sd = t.number("sd_mm", 1.0, minimum=0.0) if kind in ("saltelli", "monte_carlo") else 1.0
     if kind in ("saltelli", "monte_carlo") and sd <= 0:
         t.fail("sd_mm", "must be positive")

@@ -17,6 +17,7 @@ import os
 import socket
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypedDict
@@ -101,7 +102,10 @@ def saltelli_design(spec: StudySpec) -> tuple[dict[str, Any], FloatArray]:
     d = spec.design
     problem: dict[str, Any] = {"num_vars": len(d.parameters), "names": list(d.parameters),
                "bounds": [[0.0, d.sd_mm]] * len(d.parameters), "dists": ["norm"] * len(d.parameters)}
-    X = np.asarray(sobol_sample.sample(problem, d.samples, calc_second_order=True, seed=spec.seed), dtype=np.float64)
+    with warnings.catch_warnings():  # an N not a power of 2 is said once, when the study is read
+        warnings.filterwarnings("ignore", message="The balance properties of Sobol", category=UserWarning)
+        X = np.asarray(sobol_sample.sample(problem, d.samples, calc_second_order=True, seed=spec.seed),
+                       dtype=np.float64)
     return problem, X
 
 
