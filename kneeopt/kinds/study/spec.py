@@ -133,10 +133,6 @@ def read_design(t: Table, task: str, base: LoadedProblem, max_tasks: int) -> Des
     samples = 0
     if kind != "grid":
         samples = t.integer("samples", minimum=1, maximum=None)
-    if kind == "saltelli" and samples & (samples - 1):
-        warnings.warn(f"{t.source}: key '{t.key('samples')}': Saltelli's N = {samples} is not a power of 2, which "
-                      f"the balance of the Sobol' sequence needs; N = {1 << (samples.bit_length() - 1)} or "
-                      f"{1 << samples.bit_length()} keeps it", KneeoptWarning, stacklevel=2)
     sd = t.number("sd_mm", 1.0, minimum=0.0) if kind in ("saltelli", "monte_carlo") else 1.0
     if kind in ("saltelli", "monte_carlo") and sd <= 0:
         t.fail("sd_mm", "must be positive")
@@ -146,6 +142,10 @@ def read_design(t: Table, task: str, base: LoadedProblem, max_tasks: int) -> Des
     t.done()
     design = Design(kind, samples, sd, params, spread, values)
     check_task_count(t, design, max_tasks)
+    if kind == "saltelli" and samples & (samples - 1):
+        warnings.warn(f"{t.source}: key '{t.key('samples')}': Saltelli's N = {samples} is not a power of 2, which "
+                      f"the balance of the Sobol' sequence needs; N = {1 << (samples.bit_length() - 1)} or "
+                      f"{1 << samples.bit_length()} keeps it", KneeoptWarning, stacklevel=2)
     return design
 
 
