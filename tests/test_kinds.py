@@ -45,8 +45,8 @@ def _without_times(doc):
 
 def test_every_room_with_a_kind_module_is_registered():
     assert kind_modules() == ["kneeopt.kinds.estimation.kind", "kneeopt.kinds.knee4dof.kind", "kneeopt.kinds.markers.kind",
-                              "kneeopt.kinds.study.kind"]
-    assert registered_kinds() == ["estimation", "knee4dof", "markers", "study"]
+                              "kneeopt.kinds.study.kind", "kneeopt.kinds.subject.kind"]
+    assert registered_kinds() == ["estimation", "knee4dof", "markers", "study", "subject"]
 
 
 def test_nlp_layer_imports_no_kind_and_names_no_knee():
