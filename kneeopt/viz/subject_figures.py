@@ -35,15 +35,25 @@ def plot_prediction(res: Any, path: Path) -> Path:
 def plot_cartilage(res: Any, path: Path) -> Path:
     """Signed femoral-tibial cartilage distance per compartment along the mechanism, with the MRI frames."""
     c = res.cartilage
-    fig, axes = subplots(1, 2, (12, 4.5))
-    for j, (ax, name) in enumerate(zip(axes, ("medial", "lateral"))):
+    fig, axes = subplots(2, 2, (12, 8))
+    for j, name in enumerate(("medial", "lateral")):
+        ax = axes[j]
         ax.plot(c.flexion_deg, c.distance_mm[:, j], "C0-", label="mechanism")
         ax.plot(c.mri_flexion_deg, c.mri_distance_mm[:, j], "k.", label="MRI frames")
         ax.axhline(0.0, color="0.5", lw=0.8)
         ax.set_xlabel("flexion [deg]")
         ax.set_ylabel(f"{name} gap (+) / penetration (-) [mm]")
         ax.grid(alpha=0.3)
+        ax = axes[2 + j]  # where on the plateau: the closest tibial vertex, anterior (+x) and lateral (+z)
+        ax.plot(c.flexion_deg, c.contact_mm[:, j, 0], "C0-", label="mechanism, anterior x")
+        ax.plot(c.mri_flexion_deg, c.mri_contact_mm[:, j, 0], "k.", label="MRI, anterior x")
+        ax.plot(c.flexion_deg, c.contact_mm[:, j, 2], "C1-", label="mechanism, lateral z")
+        ax.plot(c.mri_flexion_deg, c.mri_contact_mm[:, j, 2], "C1.", label="MRI, lateral z")
+        ax.set_xlabel("flexion [deg]")
+        ax.set_ylabel(f"{name} contact on the plateau [mm]")
+        ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
+    axes[2].legend(fontsize=8)
     finish_figure(fig, path, f"{res.spec.name}: cartilage distance along the motion")
     return path
 

@@ -78,6 +78,7 @@ class CartilageCheck:
     contact_mm: FloatArray  # (n, 2, 3) where on the plateau, tibia frame
     mri_flexion_deg: FloatArray
     mri_distance_mm: FloatArray  # (m, 2)
+    mri_contact_mm: FloatArray  # (m, 2, 3)
     query_ms: float  # per pose, both compartments
     coal_ms: float  # coal's exact mesh distance per pose, both compartments, same poses
     coal_difference_mm: float  # largest |ours - coal| where the sheets are apart (coal's distance > 0)
@@ -305,7 +306,7 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     t0 = time.perf_counter()
     dist, where = gap.along(poses)
     query_ms = (time.perf_counter() - t0) / max(len(poses), 1) * 1e3
-    mri_dist, _ = gap.along(inp.mri_poses)
+    mri_dist, mri_where = gap.along(inp.mri_poses)
     # coal's exact mesh distance per compartment (0 where the sheets intersect) on every 4th pose: the check
     halves = _compartment_meshes(inp, spec.side)
     sample = np.arange(0, len(poses), 4)
@@ -316,7 +317,7 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     apart = (coal_d > 0) & np.isfinite(ours)
     diff = float(np.max(np.abs(coal_d[apart] - ours[apart]))) * 1e3 if apart.any() else float("nan")
     check = CartilageCheck(np.degrees(np.asarray(res.motion.driver, float)), dist * 1e3, where * 1e3,
-                           np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, query_ms, coal_ms, diff,
+                           np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, mri_where * 1e3, query_ms, coal_ms, diff,
                            np.degrees(res.intervals).tolist())
     return check, res
 
