@@ -145,9 +145,9 @@ def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None
     with solver_options_of(spec.source):
         if spec.method == "whole_trial":
             fit = fit_whole_trial(leg, knee, cal, trial, spec.marker_set, spec.smoothness, spec.window, frames,
-                                  spec.solver, progress)
+                                  spec.solver, progress, spec.frame_solver)
         else:
-            fit = fit_trial(leg, knee, cal, trial, spec.marker_set, frames, spec.solver, progress)
+            fit = fit_trial(leg, knee, cal, trial, spec.marker_set, frames, spec.solver, progress, spec.frame_solver)
     t = trial.time_s[frames]
     motion = knee_motion(leg, fit, t)
     return MarkersResult(spec, _status(fit), trial, cal, knee, leg, text, fit, motion, t, factor)

@@ -21,18 +21,19 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import DataError
+from ...errors import DataError, UnknownNameError
 from ...geometry.rotations import FloatArray
 from ...geometry.transforms import horn_absolute_orientation
 from ...io.markers import MarkerTrial, SegmentShortage
 from ...leg.build import knee_anatomy
 from ...model.mechanism import Mechanism
 from ...nlp import BuiltNLP, MarkerTerm, Problem, Sample, SmoothnessTerm, SolverOptions, build_nlp, solve_nlp
+from ...nlp.lsq import ConstrainedLeastSquares, LeastSquaresOptions
 from ...nlp.problem import IPOPT_SOLVED
 from ...units import MM
 from .calibrate import Calibration
 from .markerset import MarkerSet
-from .spec import DEFAULT_SOLVER
+from .spec import DEFAULT_FRAME_SOLVER, DEFAULT_SOLVER, FRAME_SOLVERS
 
 
 def segment_pose(lab: FloatArray, local: FloatArray) -> FloatArray | None:
@@ -104,43 +105,63 @@ def initial_configuration(leg: Mechanism, knee: Mechanism, cal: Calibration, pos
 
 
 class FrameSolver:
-    """A built one-sample NLP re-solved frame after frame: the NLP layer's IPOPT (:meth:`BuiltNLP.solver`, created
-    once), the configuration from the twin's chart and the closure residual from the constraints, with none of
-    the reports :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data`` (they cost as much as IPOPT
-    here). The first frame is also solved by :func:`~kneeopt.nlp.solve_nlp`, and the two must agree
-    (``tests/test_markers_mko.py``)."""
+    """A built one-sample NLP re-solved frame after frame, by IPOPT (``method='ipopt'``: the NLP layer's
+    :meth:`BuiltNLP.solver`, created once) or by the constrained least-squares solver made for this shape
+    (``method='least_squares'``: :class:`~kneeopt.nlp.lsq.ConstrainedLeastSquares`, the same objective,
+    constraints and data, its multipliers carried from frame to frame). Either way the configuration comes from
+    the twin's chart and the closure residual from the constraints, with none of the reports
+    :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data`` (they cost as much as IPOPT here).
+    The first frame is also solved by :func:`~kneeopt.nlp.solve_nlp`, and the two must agree
+    (``tests/test_markers_mko.py``); the two methods must agree (``tests/test_frame_solver.py``)."""
 
-    def __init__(self, built: BuiltNLP):
+    def __init__(self, built: BuiltNLP, method: str = "ipopt"):
         import casadi as ca
 
         twin = built.twin
         if built.n_variables != twin.nv or len(built.problem.samples) != 1:
             raise DataError("FrameSolver takes one free sample and no other variable")
+        if method not in FRAME_SOLVERS:
+            raise UnknownNameError("frame solver", method, list(FRAME_SOLVERS))
         self.built = built
-        self._ipopt = built.solver()
+        self.method = method
+        self._ipopt = built.solver() if method == "ipopt" else None
+        self._lsq = (ConstrainedLeastSquares(built, LeastSquaresOptions(max_iter=built.problem.options.max_iter))
+                     if method == "least_squares" else None)
+        self._multipliers: FloatArray | None = None
         self._g = ca.Function("g", [built.x, built.p], [built.g])
         self._chart = twin.configuration_function()
         self._quaternions = [slice(j.idx_q, j.idx_q + 4) if j.type == "spherical" else slice(j.idx_q + 3, j.idx_q + 7)
                              for j in twin.joints.values() if j.type in ("spherical", "floating")]
 
-    def solve(self, q_start: FloatArray) -> tuple[str, int, FloatArray, float]:
-        """IPOPT from configuration ``q_start`` (the chart centred on it: ``BuiltNLP.set_initial``) with the NLP's
-        current data: status ('solved' or IPOPT's failure in words), iterations, the configuration (nq,) and the
-        largest closure residual [mm]."""
+    def _run(self) -> tuple[str, int, FloatArray]:
+        """The chosen solver from the NLP's current start and data: status, iterations, x."""
         b = self.built
-        b.set_initial({"s0": q_start})
-        x0, q0 = b.x0, b.data("s0.q0")
-        out = self._ipopt(x0=x0, p=b.p_values, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+        if self._lsq is not None:
+            res = self._lsq.solve(b.x0, b.p_values, self._multipliers)
+            if res.status == "solved":
+                self._multipliers = res.multipliers
+            return res.status, res.iterations, res.x
+        assert self._ipopt is not None
+        out = self._ipopt(x0=b.x0, p=b.p_values, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
         stats = self._ipopt.stats()
         rs = str(stats.get("return_status", "unknown"))
         status = "solved" if rs in IPOPT_SOLVED else rs.replace("_", " ").lower()
-        x: FloatArray = np.array(out["x"], dtype=float).reshape(-1)
+        return status, int(stats.get("iter_count", -1)), np.array(out["x"], dtype=float).reshape(-1)
+
+    def solve(self, q_start: FloatArray) -> tuple[str, int, FloatArray, float]:
+        """Solve from configuration ``q_start`` (the chart centred on it: ``BuiltNLP.set_initial``) with the NLP's
+        current data: status ('solved' or the solver's failure in words), iterations, the configuration (nq,) and
+        the largest closure residual [mm]."""
+        b = self.built
+        b.set_initial({"s0": q_start})
+        q0 = b.data("s0.q0")
+        status, iterations, x = self._run()
         g = np.array(self._g(x, b.p_values), dtype=float).reshape(-1)
         viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if g.size else 0.0
         q: FloatArray = np.array(self._chart(q0, x), dtype=float).reshape(-1)
         for sl in self._quaternions:
             q[sl] /= np.linalg.norm(q[sl])
-        return status, int(stats.get("iter_count", -1)), q, viol
+        return status, iterations, q, viol
 
 
 @dataclass
@@ -190,13 +211,18 @@ class TrialFit:
 
 def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTrial, ms: MarkerSet,
               frames: np.ndarray | None = None, options: SolverOptions | None = None,
-              progress: Callable[[int, int], object] | None = None) -> TrialFit:
+              progress: Callable[[int, int], object] | None = None,
+              frame_solver: str = DEFAULT_FRAME_SOLVER) -> TrialFit:
     """Fit the leg to every frame (see the module docstring).
 
     Parameters
     ----------
     frames : (n,) int array, optional
         0-based frames to fit, in order (default: all).
+    options : SolverOptions, optional
+        IPOPT's settings (the least-squares solver takes their ``max_iter``).
+    frame_solver : {'ipopt', 'least_squares'}
+        Which solver fits each frame (:class:`FrameSolver`).
     progress : callable, optional
         ``progress(done, total)`` after each frame.
     """
@@ -232,7 +258,7 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     opts = options or DEFAULT_SOLVER
     problem = Problem(leg, [Sample(q0)], [], [term], closures=True, options=opts, name="markers")
     built = build_nlp(problem)
-    frame_solver = FrameSolver(built)
+    solver = FrameSolver(built, frame_solver)
     q_start = q0
     from ...kinematics.state import Kinematics
 
@@ -244,7 +270,7 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
             continue
         built.set_data(term.frame_data(P[f:f + 1], W0))
         t0 = time.perf_counter()
-        status[i], iters[i], q, closure[i] = frame_solver.solve(q_start)
+        status[i], iters[i], q, closure[i] = solver.solve(q_start)
         times[i] = time.perf_counter() - t0
         if status[i] == "solved":
             q_start = q  # the next frame starts here, its chart centred here
@@ -284,7 +310,8 @@ def _runs(idx: list[int]) -> list[list[int]]:
 def fit_whole_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTrial, ms: MarkerSet,
                     smoothness: float, window: int = 0, frames: np.ndarray | None = None,
                     options: SolverOptions | None = None,
-                    progress: Callable[[int, int], object] | None = None) -> TrialFit:
+                    progress: Callable[[int, int], object] | None = None,
+                    frame_solver: str = DEFAULT_FRAME_SOLVER) -> TrialFit:
     """MKO of a whole trial as one NLP (or one NLP per window of ``window`` fitted frames; 0: one NLP).
 
     Every frame the per-frame fit (:func:`fit_trial`, its start) solves becomes a sample of the NLP; frames it
@@ -293,9 +320,10 @@ def fit_whole_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: Ma
     :class:`~kneeopt.nlp.markers.SmoothnessTerm` of weight ``smoothness`` (per deg or mm of second difference
     between consecutive fitted frames); the knee's closures are hard constraints at every frame. Windows do not
     overlap: the second differences across a window's edge are not in either NLP. The closure residual is
-    reported per frame (the largest of the frame's constraint rows, mm).
+    reported per frame (the largest of the frame's constraint rows, mm). ``frame_solver`` is the per-frame
+    fit's (:func:`fit_trial`); the whole-trial NLP is IPOPT's.
     """
-    per_frame = fit_trial(leg, knee, cal, trial, ms, frames, options, progress=None)
+    per_frame = fit_trial(leg, knee, cal, trial, ms, frames, options, progress=None, frame_solver=frame_solver)
     labels = per_frame.labels
     weights = np.array([m.weight for m in ms.markers if m.name in trial.labels])
     P = trial.subset(labels).positions[per_frame.frames]

@@ -24,6 +24,7 @@ data folder)::
     smoothness = 1.0                      # whole_trial: weight per deg (rotations) or mm (translations) of the
                                           # configuration's second difference between consecutive frames
     window = 0                            # whole_trial: frames per NLP (0: every frame in one NLP)
+    solver = "ipopt"                      # per frame: "ipopt" or "least_squares" (kneeopt.nlp.lsq)
 
     [solver]                              # optional IPOPT settings (the shared reader)
     max_iter = 300
@@ -44,6 +45,11 @@ DEFAULT_SOLVER = SolverOptions(max_iter=300, tol=1e-8, constr_viol_tol=1e-11,
                                extra={"mu_init": 1e-6, "warm_start_init_point": "yes"})
 
 
+#: the solvers of one frame (``[mko] solver``): IPOPT, or the constrained least squares of :mod:`kneeopt.nlp.lsq`
+FRAME_SOLVERS = ("ipopt", "least_squares")
+DEFAULT_FRAME_SOLVER = "ipopt"
+
+
 @dataclass(frozen=True)
 class MarkersSpec:
     """A 'markers' problem, read and checked (frames 0-based, inclusive)."""
@@ -62,6 +68,7 @@ class MarkersSpec:
     method: str = "per_frame"
     smoothness: float = 1.0
     window: int = 0
+    frame_solver: str = DEFAULT_FRAME_SOLVER
 
 
 #: the ways of fitting the frames (``[mko] method``)
@@ -107,7 +114,9 @@ def load_markers_table(t: Table, source: Path) -> MarkersSpec:
     if window == 1:
         mt.fail("window", "one frame per NLP has no second difference: give 0 (the whole trial) or 2 or more, "
                 "or method = 'per_frame'")
+    frame_solver = mt.get("solver", str, DEFAULT_FRAME_SOLVER, choices=FRAME_SOLVERS)
     mt.done()
     solver = read_solver(t.table("solver"), DEFAULT_SOLVER)
     return MarkersSpec(name, Path(source), Path(trial), marker_set, frames, every, Path(static or trial), static_frames,
-                       knee, solver, None if width is None else width * 1e-3, method, smoothness, window)
+                       knee, solver, None if width is None else width * 1e-3, method, smoothness, window,
+                       frame_solver)
