@@ -1,29 +1,31 @@
 """A solver made for one problem shape solved thousands of times: a small least squares under equality constraints.
 
 The per-frame fit of a marker trial (:mod:`kneeopt.kinds.markers.mko`) minimises a sum of squared residuals
-``f(x)`` (the objective of a :class:`~kneeopt.nlp.problem.BuiltNLP`) subject to equality constraints
+``f(x) = |r(x)|^2`` (the objective of a :class:`~kneeopt.nlp.problem.BuiltNLP`) subject to equality constraints
 ``g(x) = 0`` (the knee's closures), from a start close to the answer (the previous frame's). IPOPT solves it
 as a general NLP, with a barrier, a filter and a call from Python per solve; :class:`ConstrainedLeastSquares`
-solves the same built problem (the same ``f``, ``g`` and data ``p``, so the same answers) by a sequential
-quadratic programme with the exact Hessian of the Lagrangian ``L = f + lambda^T g``:
+solves the same built problem (the same ``f``, ``g`` and data ``p``, so the same answers) on the constraint
+manifold, by Newton steps with the exact Hessian of the Lagrangian ``L = f + lambda^T g``:
 
-- each iteration evaluates ``f``, its gradient, ``g``, its Jacobian ``J`` and ``H = d2L/dx2`` in one call of
-  one CasADi function (exact derivatives of the twin's expressions, the ones IPOPT is given);
+- each evaluation gives ``f``, its gradient, ``g``, its Jacobian ``J``, the Hessians of ``f`` and of
+  ``lambda^T g`` and (when the residual ``r`` is given) its Jacobian ``J_r``, in one call of one CasADi function
+  (exact derivatives of the twin's expressions, the ones IPOPT is given);
 - the step solves the KKT system ``[H, J^T; J, 0] [dx; lambda] = [-grad f; -g]`` by the null-space method:
-  ``J^T = [Y Z] [R; 0]`` (QR), the range step ``Y R^-T (-g)`` restores the constraints to first order and the
-  null-space step minimises the quadratic model on their tangent space, by the eigenvalues of the reduced
-  Hessian ``Z^T H Z``: a negative one counts by its size (far from a minimum), so the step is a descent
-  direction, and those near zero (directions along which nothing changes, such as the spin of a ligament
-  chain about its own axis) are left out, so the step does not wander along them;
-- a backtracking (Armijo) line search on the exact penalty ``f + nu |g|_1`` (``nu`` above the multipliers
-  and at least ``penalty``)
-  takes the step or a fraction of it; near the answer the full step is taken and the convergence is
-  quadratic.
+  ``J^T = [Y Z] [R; 0]`` (QR), the range step ``Y R^-T (-g)`` and the null-space step minimising the quadratic
+  model on the constraints' tangent space, by the eigenvalues of the reduced Hessian ``Z^T H Z``. Those near zero
+  (directions along which nothing changes, such as the spin of a ligament chain about its own axis) are left
+  out, so the step does not wander along them. Where the reduced Hessian has a negative eigenvalue (far from a
+  minimum, where large residuals bend the objective), ``H`` is replaced by Gauss and Newton's
+  ``2 J_r^T J_r + d2(lambda^T g)/dx2`` (when ``r`` is given), and any eigenvalue still negative shifts all of
+  them up (Levenberg and Marquardt's damping), so the step is a descent direction;
+- a step longer than ``max_step`` is shortened; after the step, minimum-norm Newton steps ``-J^+ g`` bring the
+  point back onto the constraints (:meth:`ConstrainedLeastSquares.project`), and a backtracking (Armijo) line
+  search on ``f`` takes the step or a fraction of it. Near the answer the full step is taken and the
+  convergence is quadratic.
 
-It stops when the step is below ``step_tol`` (in the variables' units: rad, m) with the constraints below
-``constraint_tol`` (their units, mm for closures); the last step is taken. A solve that does not get there
-says why in its status ('maximum iterations exceeded', 'line search failed', 'non-finite value', 'rank-deficient
-constraint Jacobian', 'outside the variable bounds'), never 'solved'.
+It stops when the step is below ``step_tol`` (in the variables' units: rad, m) at a point whose constraints are
+below ``constraint_tol`` (their units, mm for closures); the last step is taken. A solve that does not get there
+says why in its status (:data:`FAILURES`), never 'solved'.
 
 The problem must have equality constraints only and no bound that is active at the answer (the tangent
 coordinates of a configuration, bounded by +-pi, are such variables): the bounds are checked at the answer,
@@ -43,7 +45,7 @@ from .problem import BuiltNLP
 
 #: the statuses of a solve that did not reach the tolerances
 FAILURES = ("maximum iterations exceeded", "line search failed", "non-finite value",
-            "rank-deficient constraint Jacobian", "outside the variable bounds")
+            "rank-deficient constraint Jacobian", "outside the variable bounds", "constraints not restored")
 
 
 @dataclass(frozen=True)
@@ -59,13 +61,19 @@ class LeastSquaresOptions:
     constraint_tol : float
         The largest constraint residual at convergence [constraints' units: mm for closures].
     armijo : float
-        Sufficient decrease of the penalty, as a fraction of its directional derivative.
+        Sufficient decrease of the objective, as a fraction of its directional derivative.
     min_step : float
         The smallest fraction of a step the line search tries before it fails.
-    penalty : float
-        The least weight ``nu`` of the constraints in the line search's penalty (per unit of constraint, the
-        objective's units: mm^2 of weighted marker residual per mm of closure), so that a step that restores the
-        constraints counts where the multipliers are near zero.
+    max_step : float
+        The largest entry of a step [rad, m]: a longer one is shortened to it (the constraints' linearisation holds
+        near the point only; far from the answer the quadratic model is not to be trusted further).
+    noise : float
+        The objective's rounding noise, relative: the line search takes a step that raises it by no more (near the
+        answer a Newton step's decrease is below what the objective's rounding resolves: the positions of the
+        markers, some 1 m from the lab's origin, are known to some 1e-15 m, their squared residuals to some 1e-12
+        of their sum).
+    max_projections : int
+        Newton steps back onto the constraints after a step (:meth:`ConstrainedLeastSquares.project`).
     """
 
     max_iter: int = 100
@@ -73,7 +81,9 @@ class LeastSquaresOptions:
     constraint_tol: float = 1e-10
     armijo: float = 1e-4
     min_step: float = 1e-10
-    penalty: float = 1.0
+    max_step: float = 0.2
+    max_projections: int = 20
+    noise: float = 1e-11
 
 
 @dataclass(frozen=True)
@@ -88,23 +98,40 @@ class LeastSquaresResult:
     objective: float
 
 
+@dataclass(frozen=True)
+class _Point:
+    """One evaluation: ``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n), the Hessians of ``f`` and of
+    ``lambda^T g`` (n, n), ``J_r`` (n_r, n) (empty without a residual)."""
+
+    f: float
+    grad: FloatArray
+    g: FloatArray
+    J: FloatArray
+    H_f: FloatArray
+    H_c: FloatArray
+    J_r: FloatArray
+
+
 class ConstrainedLeastSquares:
-    """The SQP of the module docstring for a built NLP (see there).
+    """The solver of the module docstring for a built NLP (see there).
 
     Parameters
     ----------
     built : BuiltNLP
         Its objective, constraints (all equalities: ``lbg == ubg``), bounds and data layout are used; its data
         values are not (each :meth:`solve` is given its own ``p``).
+    residual : CasADi column of (built.x, built.p), optional
+        ``r`` with ``|r|^2`` the objective (checked at the built start), for the Gauss-Newton Hessian far from
+        the answer.
     options : LeastSquaresOptions, optional
 
     Raises
     ------
     DataError
-        A constraint with a range (``lbg < ubg``).
+        A constraint with a range (``lbg < ubg``); a residual whose squares do not sum to the objective.
     """
 
-    def __init__(self, built: BuiltNLP, options: LeastSquaresOptions | None = None):
+    def __init__(self, built: BuiltNLP, residual: ca.SX | None = None, options: LeastSquaresOptions | None = None):
         if np.any(built.lbg != built.ubg):
             k = int(np.flatnonzero(built.lbg != built.ubg)[0])
             raise DataError(f"problem '{built.problem.name}': constraint '{built.constraints[k]}' has a range; "
@@ -113,107 +140,149 @@ class ConstrainedLeastSquares:
         self.n, self.m, self.n_p = built.n_variables, built.n_constraints, int(built.p.numel())
         self.lbx, self.ubx, self.target = built.lbx.copy(), built.ubx.copy(), built.lbg.copy()
         x, p = built.x, built.p
-        lam = ca.SX.sym("lam", self.m)
-        g = built.g - ca.DM(self.target) if self.m else ca.SX(0, 1)
-        lagrangian = built.f + (ca.dot(lam, g) if self.m else 0)
-        H, grad_L = ca.hessian(lagrangian, x)
-        grad_f = ca.gradient(built.f, x)
-        J = ca.jacobian(g, x) if self.m else ca.SX(0, self.n)
-        del grad_L
-        # one input [x; p; lambda] and one output [f; grad f; g; J (row-major); H (row-major)]
-        out = ca.vertcat(built.f, grad_f, g, ca.vec(ca.densify(J).T), ca.vec(ca.densify(H).T))
+        n, m = self.n, self.m
+        lam = ca.SX.sym("lam", m)
+        g = built.g - ca.DM(self.target) if m else ca.SX(0, 1)
+        H_f, grad_f = ca.hessian(built.f, x)
+        H_c = ca.hessian(ca.dot(lam, g), x)[0] if m else ca.SX(n, n)
+        J = ca.jacobian(g, x) if m else ca.SX(0, n)
+        r = ca.SX(0, 1) if residual is None else residual
+        J_r = ca.jacobian(r, x) if residual is not None else ca.SX(0, n)
+        self.n_r = int(r.numel())
+
+        def flat(A: ca.SX) -> ca.SX:
+            return ca.vec(ca.densify(A).T)  # row-major
+
+        # one input [x; p; lambda] and one output [f; grad f; g; J; H_f; H_c; J_r; r]
+        out = ca.vertcat(built.f, grad_f, g, flat(J), flat(H_f), flat(H_c), flat(J_r), r)
         self.function = ca.Function("kkt", [ca.vertcat(x, p, lam)], [out])
-        self._in = np.zeros(self.n + self.n_p + self.m)
+        self._in = np.zeros(n + self.n_p + m)
         self._out = np.zeros(int(out.numel()))
         self._buffer, self._eval = self.function.buffer()
         self._buffer.set_arg(0, memoryview(self._in))
         self._buffer.set_res(0, memoryview(self._out))
-        n, m = self.n, self.m
-        self._cuts = np.cumsum([1, n, m, m * n])
+        self._cuts = np.cumsum([1, n, m, m * n, n * n, n * n, self.n_r * n])
+        if residual is not None:
+            self.evaluate(built.x0, built.p_values, np.zeros(m))
+            f0, r0 = self._out[0], self._out[self._cuts[-1]:]
+            if not abs(f0 - float(r0 @ r0)) <= 1e-9 * (1.0 + abs(f0)):
+                raise DataError(f"problem '{built.problem.name}': the residual's squares sum to {float(r0 @ r0):.9g}, "
+                                f"the objective is {f0:.9g}")
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, x: FloatArray, p: FloatArray, lam: FloatArray
-                 ) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n) and ``H`` (n, n) of the Lagrangian with
-        multipliers ``lam`` (m,) at ``x`` (n,) and data ``p`` (copies)."""
+    def evaluate(self, x: FloatArray, p: FloatArray, lam: FloatArray) -> _Point:
+        """Everything an iteration needs (:class:`_Point`, copies) at ``x`` (n,) with data ``p`` and multipliers
+        ``lam`` (m,) in the constraints' Hessian."""
         n, m = self.n, self.m
         self._in[:n] = x
         self._in[n:n + self.n_p] = p
         self._in[n + self.n_p:] = lam
         self._eval()
         o = self._out.copy()
-        a, b, c, d = self._cuts
-        return float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:].reshape(n, n)
+        a, b, c, d, e, h, k = self._cuts
+        return _Point(float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:e].reshape(n, n), o[e:h].reshape(n, n),
+                      o[h:k].reshape(self.n_r, n))
 
     # ------------------------------------------------------------------ the step
-    def step(self, grad: FloatArray, g: FloatArray, J: FloatArray, H: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-        """The SQP step ``dx`` (n,) and the new multipliers (m,), by the null-space method with the reduced
-        Hessian made positive definite (see the module docstring); None when ``J`` (m, n) is rank-deficient."""
+    def step(self, pt: _Point) -> tuple[FloatArray, FloatArray] | None:
+        """The step ``dx`` (n,) and the new multipliers (m,), by the null-space method with the reduced Hessian
+        made positive semi-definite (see the module docstring); None when ``J`` (m, n) is rank-deficient."""
         n, m = self.n, self.m
-        if m == 0:
-            dx = -_solve_positive(H, grad)
-            return dx, np.zeros(0)
-        Q, R = np.linalg.qr(J.T, mode="complete")
-        R1 = R[:m]
-        d = np.abs(np.diag(R1))
-        if d.min() <= 1e-12 * max(d.max(), 1.0):
-            return None
-        Y, Z = Q[:, :m], Q[:, m:]
-        dx = Y @ np.linalg.solve(R1.T, -g)
-        if m < n:
-            rz = Z.T @ (grad + H @ dx)
-            dx = dx - Z @ _solve_positive(Z.T @ H @ Z, rz)
-        lam = np.linalg.solve(R1, -(Y.T @ (grad + H @ dx)))
+        if m:
+            Q, R = np.linalg.qr(pt.J.T, mode="complete")
+            R1 = R[:m]
+            d = np.abs(np.diag(R1))
+            if d.min() <= 1e-12 * max(d.max(), 1.0):
+                return None
+            Y, Z = Q[:, :m], Q[:, m:]
+            dy = Y @ np.linalg.solve(R1.T, -pt.g)
+        else:
+            Z, dy = np.eye(n), np.zeros(n)
+        H = pt.H_f + pt.H_c
+        w, V = np.linalg.eigh(Z.T @ H @ Z)
+        if w.min() < -_tiny(w) and self.n_r:
+            H = 2.0 * pt.J_r.T @ pt.J_r + pt.H_c
+            w, V = np.linalg.eigh(Z.T @ H @ Z)
+        dx = dy - Z @ _pseudo_solve(w, V, Z.T @ (pt.grad + H @ dy))
+        lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx))) if m else np.zeros(0)
         return dx, lam
 
     # ------------------------------------------------------------------ solving
+    def project(self, x: FloatArray, p: FloatArray, lam: FloatArray, point: _Point) -> tuple[FloatArray, _Point] | None:
+        """Back onto the constraints from ``x`` (whose evaluation is ``point``): minimum-norm Newton steps
+        ``x - J^+ g`` until ``|g| <= constraint_tol``; None when they do not get there in ``max_projections`` steps
+        or the residual grows."""
+        o = self.options
+        last = np.inf
+        for _ in range(o.max_projections + 1):
+            size = float(np.abs(point.g).max()) if self.m else 0.0
+            if not np.isfinite(size) or size >= last:
+                return None
+            if size <= o.constraint_tol:
+                return x, point
+            last = size
+            Q, R = np.linalg.qr(point.J.T)
+            d = np.abs(np.diag(R))
+            if d.min() <= 1e-12 * max(d.max(), 1.0):
+                return None
+            x = x - Q @ np.linalg.solve(R.T, point.g)
+            point = self.evaluate(x, p, lam)
+        return None
+
     def solve(self, x0: FloatArray, p: FloatArray, multipliers: FloatArray | None = None) -> LeastSquaresResult:
         """Solve from ``x0`` (n,) with data ``p`` (the built NLP's layout), the Hessian's first multipliers
         ``multipliers`` (m,; default zero: a previous solve's are a good start)."""
         o = self.options
-        x = np.array(x0, dtype=float)
         lam = np.zeros(self.m) if multipliers is None else np.array(multipliers, dtype=float)
-        f, grad, g, J, H = self.evaluate(x, p, lam)
-        nu = 0.0
+        x = np.array(x0, dtype=float)
+        start = self.project(x, p, lam, self.evaluate(x, p, lam))
+        if start is None:
+            return LeastSquaresResult("constraints not restored", 0, x, lam, float("nan"))
+        x, point = start
         for it in range(1, o.max_iter + 1):
-            if not (np.isfinite(f) and np.isfinite(grad).all() and np.isfinite(H).all() and np.isfinite(g).all()):
+            f = point.f
+            if not (np.isfinite(f) and np.isfinite(point.grad).all() and np.isfinite(point.H_f).all()
+                    and np.isfinite(point.H_c).all() and np.isfinite(point.J_r).all()):
                 return LeastSquaresResult("non-finite value", it, x, lam, f)
-            st = self.step(grad, g, J, H)
+            st = self.step(point)
             if st is None:
                 return LeastSquaresResult("rank-deficient constraint Jacobian", it, x, lam, f)
             dx, lam_new = st
-            g_max = float(np.abs(g).max()) if self.m else 0.0
-            if np.abs(dx).max() <= o.step_tol and g_max <= o.constraint_tol:
+            big = float(np.abs(dx).max())
+            if big <= o.step_tol:
                 x = x + dx
                 ok = bool(np.all(x >= self.lbx) and np.all(x <= self.ubx))
                 return LeastSquaresResult("solved" if ok else "outside the variable bounds", it, x, lam_new, f)
-            g1 = float(np.abs(g).sum())
-            nu = max(nu, o.penalty, 1.1 * float(np.abs(lam_new).max())) if self.m else 0.0
-            phi0 = f + nu * g1
-            slope = float(grad @ dx) - nu * g1
+            if big > o.max_step:  # beyond the linearisation's reach: a shorter step, the same direction
+                dx = dx * (o.max_step / big)
+            slope = float(point.grad @ dx)
             a = 1.0
             while True:
                 xt = x + a * dx
-                ft, gradt, gt, Jt, Ht = self.evaluate(xt, p, lam_new)
-                phit = ft + nu * float(np.abs(gt).sum())
-                # rounding: a change of the penalty below its last digits is no increase
-                if np.isfinite(phit) and phit <= phi0 + o.armijo * a * slope + 1e-15 * abs(phi0):
+                trial = self.project(xt, p, lam_new, self.evaluate(xt, p, lam_new))
+                # rounding: a change of the objective within its noise is no increase
+                if trial is not None and trial[1].f <= f + o.armijo * a * slope + o.noise * abs(f):
                     break
                 a *= 0.5
                 if a < o.min_step:
                     return LeastSquaresResult("line search failed", it, x, lam, f)
-            x, lam = xt, lam_new
-            f, grad, g, J, H = ft, gradt, gt, Jt, Ht
-        return LeastSquaresResult("maximum iterations exceeded", o.max_iter, x, lam, f)
+            (x, point), lam = trial, lam_new
+        return LeastSquaresResult("maximum iterations exceeded", o.max_iter, x, lam, point.f)
 
 
-def _solve_positive(A: FloatArray, b: FloatArray) -> FloatArray:
-    """``A^+ b`` for a symmetric ``A`` (k, k) made positive semi-definite: by its eigenvalues, those below
-    ``1e-9`` of the largest in size count as zero (directions that change neither the objective nor the
-    constraints, such as a ligament chain's spin about its own axis: the step does not move along them) and a
-    negative one counts by its size (a descent direction where the curvature is negative)."""
-    w, V = np.linalg.eigh(A)
-    a = np.abs(w)
-    keep = a > 1e-9 * max(float(a.max()), 1e-300)
-    out: FloatArray = V[:, keep] @ ((V[:, keep].T @ b) / a[keep])
+def _tiny(w: FloatArray) -> float:
+    """Eigenvalues below this in size count as zero: 1e-9 of the largest."""
+    return 1e-9 * max(float(np.abs(w).max()), 1e-300)
+
+
+def _pseudo_solve(w: FloatArray, V: FloatArray, b: FloatArray) -> FloatArray:
+    """``A^+ b`` for ``A = V diag(w) V^T`` made positive semi-definite: eigenvalues below :func:`_tiny` in size
+    count as zero (the step does not move along them); where one is negative, all are shifted up by twice its
+    size (Levenberg and Marquardt's damping)."""
+    tiny = _tiny(w)
+    keep = np.abs(w) > tiny
+    if w.min() < -tiny:
+        w = w - 2.0 * w.min()
+        keep = np.ones_like(keep)
+    out: FloatArray = V[:, keep] @ ((V[:, keep].T @ b) / w[keep])
     return out

@@ -104,6 +104,22 @@ def initial_configuration(leg: Mechanism, knee: Mechanism, cal: Calibration, pos
     return q
 
 
+def marker_residual(built: BuiltNLP) -> Any:
+    """The residual (3 k,) of a built NLP whose one term is a :class:`~kneeopt.nlp.markers.MarkerTerm`, as a
+    CasADi expression of its variables and data: the weights times the errors it reports (zero where a marker is
+    missing, as its weight), whose squares sum to the objective. None for any other problem."""
+    import casadi as ca
+
+    terms = built.problem.terms
+    if len(terms) != 1 or not isinstance(terms[0], MarkerTerm):
+        return None
+    name = terms[0].name
+    sl, _ = built._slice(f"{name}.weights")
+    w = built.p[sl.start:sl.stop]
+    errors = built.term_errors[f"{name}.position"][0]
+    return ca.repmat(w.T, 3, 1).reshape((-1, 1)) * errors
+
+
 class FrameSolver:
     """A built one-sample NLP re-solved frame after frame, by IPOPT (``method='ipopt'``: the NLP layer's
     :meth:`BuiltNLP.solver`, created once) or by the constrained least-squares solver made for this shape
@@ -125,7 +141,8 @@ class FrameSolver:
         self.built = built
         self.method = method
         self._ipopt = built.solver() if method == "ipopt" else None
-        self._lsq = (ConstrainedLeastSquares(built, LeastSquaresOptions(max_iter=built.problem.options.max_iter))
+        self._lsq = (ConstrainedLeastSquares(built, marker_residual(built),
+                                             LeastSquaresOptions(max_iter=built.problem.options.max_iter))
                      if method == "least_squares" else None)
         self._multipliers: FloatArray | None = None
         self._g = ca.Function("g", [built.x, built.p], [built.g])

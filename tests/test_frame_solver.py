@@ -1,0 +1,187 @@
+"""The constrained least-squares frame solver (``kneeopt.nlp.lsq``) against IPOPT, the reference: the same answers on
+the synthetic walk and on the three JAM legs, the same reports (skipped frames, closures), failures reported."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kneeopt.errors import DataError, KneeoptError
+from kneeopt.io.markers import MarkerTrial
+from kneeopt.kinds.markers.mko import FrameSolver, TrialFit, fit_trial, initial_configuration, marker_residual
+from kneeopt.kinds.markers.synthetic import knee_grood_suntay, synthetic_leg, synthetic_trial
+from kneeopt.nlp import MarkerTerm, Problem, Sample, SolverOptions, build_nlp
+from kneeopt.nlp.lsq import ConstrainedLeastSquares
+
+ROOT = Path(__file__).resolve().parents[1]
+SPHERICAL = ROOT / "urdf" / "ciszkiewicz2014_spherical.urdf"
+JAM = {"hinge": "jam_lenhart2015_overground_hinge", "spherical": "jam_lenhart2015_overground_spherical",
+       "4-DoF": "jam_lenhart2015_overground_4dof"}
+
+#: what "the same answer" means
+MARKER_RMS_MM = 1e-6
+KNEE_ANGLE_DEG = 1e-6
+CLOSURE_MM = 1e-9
+
+
+def fit_both(leg, knee, cal, trial, ms, frames, options=None) -> tuple[TrialFit, TrialFit]:
+    return tuple(fit_trial(leg, knee, cal, trial, ms, frames, options, frame_solver=s)  # type: ignore[return-value]
+                 for s in ("ipopt", "least_squares"))
+
+
+def assert_same_answers(leg, ipopt: TrialFit, lsq: TrialFit) -> None:
+    """Per frame: the same status, marker RMS within MARKER_RMS_MM, knee angles (Grood-Suntay) within
+    KNEE_ANGLE_DEG, closure residuals within CLOSURE_MM."""
+    assert ipopt.status == lsq.status
+    assert lsq.labels == ipopt.labels and np.array_equal(lsq.frames, ipopt.frames)
+    ok = ipopt.solved
+    assert ok.any()
+    rms = [np.sqrt(np.nanmean(f.marker_mm[ok] ** 2, axis=1)) for f in (ipopt, lsq)]
+    assert np.abs(rms[0] - rms[1]).max() < MARKER_RMS_MM
+    np.testing.assert_array_equal(np.isnan(ipopt.marker_mm), np.isnan(lsq.marker_mm))
+    gs = [knee_grood_suntay(leg, f.configurations[ok]) for f in (ipopt, lsq)]
+    assert np.degrees(np.abs(gs[0][:, :3] - gs[1][:, :3])).max() < KNEE_ANGLE_DEG
+    assert np.abs(ipopt.closure_mm[ok] - lsq.closure_mm[ok]).max() < CLOSURE_MM
+    assert np.isnan(lsq.closure_mm[~ok]).all() and np.isnan(ipopt.closure_mm[~ok]).all()
+
+
+def test_same_answers_on_the_synthetic_walk():
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 60, noise_mm=1.0, artefact=True, seed=0)
+    ipopt, lsq = fit_both(truth.leg, truth.knee, truth.calibration, trial, truth.marker_set, np.arange(0, 60, 3))
+    assert lsq.solved.all()
+    assert_same_answers(truth.leg, ipopt, lsq)
+    assert np.nanmax(lsq.closure_mm) < 1e-9
+
+
+def test_same_skipped_frames_with_gaps():
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 12, noise_mm=1.0, artefact=False, seed=3)
+    P = trial.positions.copy()
+    thigh = truth.marker_set.segments()[truth.calibration.geometry.links[1]]  # four markers, three needed
+    P[4, trial.labels.index(thigh[0])] = np.nan  # one marker missing: the frame is still fitted
+    P[7, [trial.labels.index(m) for m in thigh[:2]]] = np.nan  # the thigh short of markers: skipped
+    gappy = MarkerTrial(trial.labels, P, trial.rate_hz, trial.time_s, "gappy")
+    ipopt, lsq = fit_both(truth.leg, truth.knee, truth.calibration, gappy, truth.marker_set, None)
+    assert lsq.status[7].startswith("skipped:") and lsq.status.count("solved") == 11
+    assert np.isnan(lsq.marker_mm[4, trial.labels.index(thigh[0])])
+    assert_same_answers(truth.leg, ipopt, lsq)
+
+
+def test_a_frame_not_converged_is_reported_never_passed_on():
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 6, noise_mm=1.0, artefact=True, seed=1)
+    fit = fit_trial(truth.leg, truth.knee, truth.calibration, trial, truth.marker_set,
+                    options=SolverOptions(max_iter=1), frame_solver="least_squares")
+    assert not fit.solved.any()
+    assert set(fit.status) == {"maximum iterations exceeded"}
+    assert (fit.iterations == 1).all()
+
+
+def test_least_squares_derivatives_match_finite_differences(rng):
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 1, noise_mm=1.0, artefact=False, seed=2)
+    labels = list(trial.labels)
+    q0 = initial_configuration(truth.leg, truth.knee, truth.calibration, trial.positions[0], labels)
+    built = build_nlp(Problem(truth.leg, [Sample(q0)], [], [MarkerTerm(labels, trial.positions)], closures=True))
+    ls = ConstrainedLeastSquares(built, marker_residual(built))
+    assert ls.m > 0 and ls.n_r == 3 * len(labels)
+    x = rng.normal(scale=0.02, size=ls.n)
+    lam = rng.normal(size=ls.m)
+    pt = ls.evaluate(x, built.p_values, lam)
+    assert pt.f == pytest.approx(built.objective(x), rel=1e-14)
+    h = 1e-6
+    for k in range(ls.n):
+        e = np.zeros(ls.n)
+        e[k] = h
+        a, b = ls.evaluate(x + e, built.p_values, lam), ls.evaluate(x - e, built.p_values, lam)
+        assert (a.f - b.f) / (2 * h) == pytest.approx(pt.grad[k], rel=1e-6, abs=1e-6 * np.abs(pt.grad).max())
+        np.testing.assert_allclose((a.g - b.g) / (2 * h), pt.J[:, k], atol=1e-6 * max(np.abs(pt.J).max(), 1.0))
+        np.testing.assert_allclose((a.grad - b.grad) / (2 * h), pt.H_f[:, k], atol=1e-6 * np.abs(pt.H_f).max())
+        np.testing.assert_allclose((a.J.T @ lam - b.J.T @ lam) / (2 * h), pt.H_c[:, k],
+                                   atol=1e-6 * max(np.abs(pt.H_c).max(), 1.0))
+    # the residual: its squares are the objective, its Jacobian that of finite differences
+    r = ls.function(np.concatenate([x, built.p_values, lam])).full().reshape(-1)[-ls.n_r:]
+    assert float(r @ r) == pytest.approx(pt.f, rel=1e-12)
+    k = 3
+    e = np.zeros(ls.n)
+    e[k] = h
+    rp, rm = (ls.function(np.concatenate([x + s * e, built.p_values, lam])).full().reshape(-1)[-ls.n_r:]
+              for s in (1, -1))
+    np.testing.assert_allclose((rp - rm) / (2 * h), pt.J_r[:, k], atol=1e-6 * np.abs(pt.J_r).max())
+
+
+def test_least_squares_refuses_a_constraint_with_a_range():
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 1, noise_mm=1.0, artefact=False, seed=2)
+    labels = list(trial.labels)
+    q0 = initial_configuration(truth.leg, truth.knee, truth.calibration, trial.positions[0], labels)
+    built = build_nlp(Problem(truth.leg, [Sample(q0)], [], [MarkerTerm(labels, trial.positions)], closures=True))
+    built.lbg = built.lbg - 1.0
+    with pytest.raises(DataError, match="equality constraints only"):
+        ConstrainedLeastSquares(built)
+    with pytest.raises(KneeoptError, match="least_squares"):
+        FrameSolver(built, "gauss")
+
+
+def jam_leg(name):
+    from kneeopt.kinds.markers.calibrate import calibrate
+    from kneeopt.kinds.markers.kind import build_leg, load_knee, read_trials
+    from kneeopt.kinds.registry import load_problem
+
+    spec = load_problem(ROOT / "problems" / f"{name}.toml").spec
+    trial, static = read_trials(spec)
+    text, knee = load_knee(spec)
+    cal = calibrate(static, spec.marker_set, knee, spec.static_frames)
+    _, leg = build_leg(text, knee, cal, name)
+    return spec, trial, knee, cal, leg
+
+
+def reduced_gradients(leg, trial, ms, fit: TrialFit) -> np.ndarray:
+    """Per solved frame, the largest entry of the objective's gradient projected on the constraints' tangent
+    space at the fitted configuration [objective per rad or m]."""
+    weights = np.array([m.weight for m in ms.markers if m.name in trial.labels])
+    P = trial.subset(fit.labels).positions
+    term = MarkerTerm(fit.labels, P[:1], weights[None])
+    built = build_nlp(Problem(leg, [Sample(fit.configurations[0])], [], [term], closures=True))
+    ls = ConstrainedLeastSquares(built)
+    out = []
+    for i in np.flatnonzero(fit.solved):
+        f = fit.frames[i]
+        built.set_data(term.frame_data(P[f:f + 1], weights[None]))
+        built.set_initial({"s0": fit.configurations[i]})
+        pt = ls.evaluate(np.zeros(ls.n), built.p_values, np.zeros(ls.m))
+        Z = np.linalg.qr(pt.J.T, mode="complete")[0][:, ls.m:] if ls.m else np.eye(ls.n)
+        out.append(float(np.abs(Z.T @ pt.grad).max()))
+    return np.array(out)
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("label", list(JAM))
+def test_same_answers_on_the_jam_legs(shared_data, label):
+    spec, trial, knee, cal, leg = jam_leg(JAM[label])
+    frames = np.arange(0, trial.n_frames, 26)[:20]  # 20 frames over the walk: steps of 0.13 s between them
+    ipopt, lsq = fit_both(leg, knee, cal, trial, spec.marker_set, frames, spec.solver)
+    assert lsq.solved.all()
+    assert_same_answers(leg, ipopt, lsq)
+    # where the two differ at all, the least-squares answer is the more stationary: its reduced gradient
+    # (the objective's gradient along the constraints, at the answer) is no larger than IPOPT's
+    grad = [reduced_gradients(leg, trial, spec.marker_set, f) for f in (ipopt, lsq)]
+    assert (grad[1] <= np.maximum(grad[0], 1e-6)).all()
+
+
+@pytest.mark.shared_data
+def test_the_spec_chooses_the_frame_solver(shared_data, tmp_path):
+    from kneeopt.kinds.registry import load_problem
+
+    text = (ROOT / "problems" / "jam_lenhart2015_overground_hinge.toml").read_text()
+    text = text.replace('"../data/', f'"{ROOT / "data"}/')
+    good = tmp_path / "lsq.toml"
+    good.write_text(text + '\n[mko]\nsolver = "least_squares"\n')
+    assert load_problem(good).spec.frame_solver == "least_squares"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + '\n[mko]\nsolver = "newton"\n')
+    with pytest.raises(KneeoptError, match="ipopt"):
+        load_problem(bad)
