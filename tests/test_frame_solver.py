@@ -92,25 +92,26 @@ def test_least_squares_derivatives_match_finite_differences(rng):
     lam = rng.normal(size=ls.m)
     pt = ls.evaluate(x, built.p_values, lam)
     assert pt.f == pytest.approx(built.objective(x), rel=1e-14)
+    import casadi as ca
+
+    residual = ca.Function("r", [built.x, built.p], [marker_residual(built)])
+    r = np.array(residual(x, built.p_values), dtype=float).reshape(-1)
+    assert float(r @ r) == pytest.approx(pt.f, rel=1e-12)
     h = 1e-6
+    J_r = np.zeros((ls.n_r, ls.n))
+    H_c = np.zeros((ls.n, ls.n))
     for k in range(ls.n):
         e = np.zeros(ls.n)
         e[k] = h
         a, b = ls.evaluate(x + e, built.p_values, lam), ls.evaluate(x - e, built.p_values, lam)
         assert (a.f - b.f) / (2 * h) == pytest.approx(pt.grad[k], rel=1e-6, abs=1e-6 * np.abs(pt.grad).max())
         np.testing.assert_allclose((a.g - b.g) / (2 * h), pt.J[:, k], atol=1e-6 * max(np.abs(pt.J).max(), 1.0))
-        np.testing.assert_allclose((a.grad - b.grad) / (2 * h), pt.H_f[:, k], atol=1e-6 * np.abs(pt.H_f).max())
-        np.testing.assert_allclose((a.J.T @ lam - b.J.T @ lam) / (2 * h), pt.H_c[:, k],
-                                   atol=1e-6 * max(np.abs(pt.H_c).max(), 1.0))
-    # the residual: its squares are the objective, its Jacobian that of finite differences
-    r = ls.function(np.concatenate([x, built.p_values, lam])).full().reshape(-1)[-ls.n_r:]
-    assert float(r @ r) == pytest.approx(pt.f, rel=1e-12)
-    k = 3
-    e = np.zeros(ls.n)
-    e[k] = h
-    rp, rm = (ls.function(np.concatenate([x + s * e, built.p_values, lam])).full().reshape(-1)[-ls.n_r:]
-              for s in (1, -1))
-    np.testing.assert_allclose((rp - rm) / (2 * h), pt.J_r[:, k], atol=1e-6 * np.abs(pt.J_r).max())
+        np.testing.assert_allclose((a.grad + a.J.T @ lam - b.grad - b.J.T @ lam) / (2 * h), pt.H[:, k],
+                                   atol=1e-6 * np.abs(pt.H).max())
+        H_c[:, k] = (a.J.T @ lam - b.J.T @ lam) / (2 * h)
+        J_r[:, k] = (np.array(residual(x + e, built.p_values)).reshape(-1)
+                     - np.array(residual(x - e, built.p_values)).reshape(-1)) / (2 * h)
+    np.testing.assert_allclose(ls.gauss_newton(pt), 2 * J_r.T @ J_r + H_c, atol=1e-6 * np.abs(pt.H).max())
 
 
 def test_least_squares_refuses_a_constraint_with_a_range():
@@ -169,7 +170,7 @@ def test_same_answers_on_the_jam_legs(shared_data, label):
     # where the two differ at all, the least-squares answer is the more stationary: its reduced gradient
     # (the objective's gradient along the constraints, at the answer) is no larger than IPOPT's
     grad = [reduced_gradients(leg, trial, spec.marker_set, f) for f in (ipopt, lsq)]
-    assert (grad[1] <= np.maximum(grad[0], 1e-6)).all()
+    assert grad[1].max() < 1e-6 and (grad[1] <= np.maximum(grad[0], 1e-6)).all()
 
 
 @pytest.mark.shared_data

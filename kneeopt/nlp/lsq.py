@@ -7,9 +7,9 @@ as a general NLP, with a barrier, a filter and a call from Python per solve; :cl
 solves the same built problem (the same ``f``, ``g`` and data ``p``, so the same answers) on the constraint
 manifold, by Newton steps with the exact Hessian of the Lagrangian ``L = f + lambda^T g``:
 
-- each evaluation gives ``f``, its gradient, ``g``, its Jacobian ``J``, the Hessians of ``f`` and of
-  ``lambda^T g`` and (when the residual ``r`` is given) its Jacobian ``J_r``, in one call of one CasADi function
-  (exact derivatives of the twin's expressions, the ones IPOPT is given);
+- each evaluation gives ``f``, its gradient, ``g``, its Jacobian ``J`` and the Hessian ``H`` of the Lagrangian
+  in one call of one CasADi function (exact derivatives of the twin's expressions, the ones IPOPT is given;
+  evaluated by CasADi, or compiled: :meth:`ConstrainedLeastSquares.use`, :mod:`kneeopt.nlp.compiled`);
 - the step solves the KKT system ``[H, J^T; J, 0] [dx; lambda] = [-grad f; -g]`` by the null-space method:
   ``J^T = [Y Z] [R; 0]`` (QR), the range step ``Y R^-T (-g)`` and the null-space step minimising the quadratic
   model on the constraints' tangent space, by the eigenvalues of the reduced Hessian ``Z^T H Z``. Those near zero
@@ -98,18 +98,33 @@ class LeastSquaresResult:
     objective: float
 
 
+class _Evaluator:
+    """A CasADi function of one dense column evaluated in place: ``buffer`` holds its input, ``out`` its output."""
+
+    def __init__(self, fn: ca.Function):
+        self.function = fn
+        self.buffer = np.zeros(fn.nnz_in(0))
+        self.out = np.zeros(fn.nnz_out(0))
+        self._buf, self._eval = fn.buffer()
+        self._buf.set_arg(0, memoryview(self.buffer))
+        self._buf.set_res(0, memoryview(self.out))
+
+    def __call__(self) -> FloatArray:
+        self._eval()
+        return self.out.copy()
+
+
 @dataclass(frozen=True)
 class _Point:
-    """One evaluation: ``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n), the Hessians of ``f`` and of
-    ``lambda^T g`` (n, n), ``J_r`` (n_r, n) (empty without a residual)."""
+    """One evaluation at input ``z = [x; p; lambda]``: ``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n)
+    and the Hessian of the Lagrangian ``H`` (n, n)."""
 
+    z: FloatArray
     f: float
     grad: FloatArray
     g: FloatArray
     J: FloatArray
-    H_f: FloatArray
-    H_c: FloatArray
-    J_r: FloatArray
+    H: FloatArray
 
 
 class ConstrainedLeastSquares:
@@ -124,6 +139,12 @@ class ConstrainedLeastSquares:
         ``r`` with ``|r|^2`` the objective (checked at the built start), for the Gauss-Newton Hessian far from
         the answer.
     options : LeastSquaresOptions, optional
+
+    Attributes
+    ----------
+    functions : list of casadi.Function
+        ``kkt`` (``[x; p; lambda]`` -> ``[f; grad f; g; J; H]``, matrices row-major) and, with a residual, ``gn``
+        (-> ``[J_r; d2(lambda^T g)/dx2]``): what :meth:`use` may replace by compiled ones.
 
     Raises
     ------
@@ -142,46 +163,50 @@ class ConstrainedLeastSquares:
         x, p = built.x, built.p
         n, m = self.n, self.m
         lam = ca.SX.sym("lam", m)
+        z = ca.vertcat(x, p, lam)
         g = built.g - ca.DM(self.target) if m else ca.SX(0, 1)
-        H_f, grad_f = ca.hessian(built.f, x)
-        H_c = ca.hessian(ca.dot(lam, g), x)[0] if m else ca.SX(n, n)
+        H, _ = ca.hessian(built.f + (ca.dot(lam, g) if m else 0), x)
         J = ca.jacobian(g, x) if m else ca.SX(0, n)
-        r = ca.SX(0, 1) if residual is None else residual
-        J_r = ca.jacobian(r, x) if residual is not None else ca.SX(0, n)
-        self.n_r = int(r.numel())
-
-        def flat(A: ca.SX) -> ca.SX:
-            return ca.vec(ca.densify(A).T)  # row-major
-
-        # one input [x; p; lambda] and one output [f; grad f; g; J; H_f; H_c; J_r; r]
-        out = ca.vertcat(built.f, grad_f, g, flat(J), flat(H_f), flat(H_c), flat(J_r), r)
-        self.function = ca.Function("kkt", [ca.vertcat(x, p, lam)], [out])
-        self._in = np.zeros(n + self.n_p + m)
-        self._out = np.zeros(int(out.numel()))
-        self._buffer, self._eval = self.function.buffer()
-        self._buffer.set_arg(0, memoryview(self._in))
-        self._buffer.set_res(0, memoryview(self._out))
-        self._cuts = np.cumsum([1, n, m, m * n, n * n, n * n, self.n_r * n])
+        self.functions = [ca.Function("kkt", [z], [ca.vertcat(built.f, ca.gradient(built.f, x), g, _flat(J), _flat(H))])]
+        self.n_r = 0 if residual is None else int(residual.numel())
         if residual is not None:
-            self.evaluate(built.x0, built.p_values, np.zeros(m))
-            f0, r0 = self._out[0], self._out[self._cuts[-1]:]
+            H_c = ca.hessian(ca.dot(lam, g), x)[0] if m else ca.SX(n, n)
+            self.functions.append(ca.Function("gn", [z], [ca.vertcat(_flat(ca.jacobian(residual, x)), _flat(H_c))]))
+            r0 = np.array(ca.Function("r", [x, p], [residual])(built.x0, built.p_values), dtype=float).reshape(-1)
+            f0 = built.objective(built.x0)
             if not abs(f0 - float(r0 @ r0)) <= 1e-9 * (1.0 + abs(f0)):
                 raise DataError(f"problem '{built.problem.name}': the residual's squares sum to {float(r0 @ r0):.9g}, "
                                 f"the objective is {f0:.9g}")
+        self.use(self.functions)
+        self._cuts = np.cumsum([1, n, m, m * n])
+
+    def use(self, functions: list[ca.Function]) -> None:
+        """Evaluate with ``functions`` (the same as :attr:`functions`, e.g. compiled: :mod:`kneeopt.nlp.compiled`)."""
+        self._kkt = _Evaluator(functions[0])
+        self._gn = _Evaluator(functions[1]) if len(functions) > 1 else None
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, x: FloatArray, p: FloatArray, lam: FloatArray) -> _Point:
-        """Everything an iteration needs (:class:`_Point`, copies) at ``x`` (n,) with data ``p`` and multipliers
-        ``lam`` (m,) in the constraints' Hessian."""
+        """What an iteration needs (:class:`_Point`, copies) at ``x`` (n,) with data ``p`` and multipliers
+        ``lam`` (m,) in the Hessian of the Lagrangian."""
         n, m = self.n, self.m
-        self._in[:n] = x
-        self._in[n:n + self.n_p] = p
-        self._in[n + self.n_p:] = lam
-        self._eval()
-        o = self._out.copy()
-        a, b, c, d, e, h, k = self._cuts
-        return _Point(float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:e].reshape(n, n), o[e:h].reshape(n, n),
-                      o[h:k].reshape(self.n_r, n))
+        z = self._kkt.buffer
+        z[:n] = x
+        z[n:n + self.n_p] = p
+        z[n + self.n_p:] = lam
+        o = self._kkt()
+        a, b, c, d = self._cuts
+        return _Point(z.copy(), float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:].reshape(n, n))
+
+    def gauss_newton(self, pt: _Point) -> FloatArray:
+        """``2 J_r^T J_r + d2(lambda^T g)/dx2`` (n, n) at the point of ``pt``."""
+        assert self._gn is not None
+        n = self.n
+        self._gn.buffer[:] = pt.z
+        o = self._gn()
+        J_r = o[:self.n_r * n].reshape(self.n_r, n)
+        out: FloatArray = 2.0 * J_r.T @ J_r + o[self.n_r * n:].reshape(n, n)
+        return out
 
     # ------------------------------------------------------------------ the step
     def step(self, pt: _Point) -> tuple[FloatArray, FloatArray] | None:
@@ -196,16 +221,20 @@ class ConstrainedLeastSquares:
                 return None
             Y, Z = Q[:, :m], Q[:, m:]
             dy = Y @ np.linalg.solve(R1.T, -pt.g)
-        else:
-            Z, dy = np.eye(n), np.zeros(n)
-        H = pt.H_f + pt.H_c
-        w, V = np.linalg.eigh(Z.T @ H @ Z)
-        if w.min() < -_tiny(w) and self.n_r:
-            H = 2.0 * pt.J_r.T @ pt.J_r + pt.H_c
+            H = pt.H
             w, V = np.linalg.eigh(Z.T @ H @ Z)
-        dx = dy - Z @ _pseudo_solve(w, V, Z.T @ (pt.grad + H @ dy))
-        lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx))) if m else np.zeros(0)
-        return dx, lam
+        else:
+            dy = np.zeros(n)
+            H = pt.H
+            w, V = np.linalg.eigh(H)
+        if w.min() < -_tiny(w) and self._gn is not None:
+            H = self.gauss_newton(pt)
+            w, V = np.linalg.eigh(Z.T @ H @ Z if m else H)
+        if m:
+            dx = dy - Z @ _pseudo_solve(w, V, Z.T @ (pt.grad + H @ dy))
+            lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx)))
+            return dx, lam
+        return -_pseudo_solve(w, V, pt.grad), np.zeros(0)
 
     # ------------------------------------------------------------------ solving
     def project(self, x: FloatArray, p: FloatArray, lam: FloatArray, point: _Point) -> tuple[FloatArray, _Point] | None:
@@ -241,8 +270,7 @@ class ConstrainedLeastSquares:
         x, point = start
         for it in range(1, o.max_iter + 1):
             f = point.f
-            if not (np.isfinite(f) and np.isfinite(point.grad).all() and np.isfinite(point.H_f).all()
-                    and np.isfinite(point.H_c).all() and np.isfinite(point.J_r).all()):
+            if not (np.isfinite(f) and np.isfinite(point.grad).all() and np.isfinite(point.H).all()):
                 return LeastSquaresResult("non-finite value", it, x, lam, f)
             st = self.step(point)
             if st is None:
@@ -268,6 +296,11 @@ class ConstrainedLeastSquares:
                     return LeastSquaresResult("line search failed", it, x, lam, f)
             (x, point), lam = trial, lam_new
         return LeastSquaresResult("maximum iterations exceeded", o.max_iter, x, lam, point.f)
+
+
+def _flat(A: ca.SX) -> ca.SX:
+    """A matrix as a dense column, row after row."""
+    return ca.vec(ca.densify(A).T)
 
 
 def _tiny(w: FloatArray) -> float:
