@@ -98,7 +98,7 @@ class LeastSquaresResult:
     objective: float
 
 
-class _Evaluator:
+class Evaluator:
     """A CasADi function of one dense column evaluated in place: ``buffer`` holds its input, ``out`` its output."""
 
     def __init__(self, fn: ca.Function):
@@ -182,8 +182,8 @@ class ConstrainedLeastSquares:
 
     def use(self, functions: list[ca.Function]) -> None:
         """Evaluate with ``functions`` (the same as :attr:`functions`, e.g. compiled: :mod:`kneeopt.nlp.compiled`)."""
-        self._kkt = _Evaluator(functions[0])
-        self._gn = _Evaluator(functions[1]) if len(functions) > 1 else None
+        self._kkt = Evaluator(functions[0])
+        self._gn = Evaluator(functions[1]) if len(functions) > 1 else None
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, x: FloatArray, p: FloatArray, lam: FloatArray) -> _Point:

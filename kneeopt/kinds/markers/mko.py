@@ -15,11 +15,12 @@ differences of the configuration between consecutive frames, started from the pe
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from ...errors import DataError, UnknownNameError
 from ...geometry.rotations import FloatArray
@@ -28,7 +29,9 @@ from ...io.markers import MarkerTrial, SegmentShortage
 from ...leg.build import knee_anatomy
 from ...model.mechanism import Mechanism
 from ...nlp import BuiltNLP, MarkerTerm, Problem, Sample, SmoothnessTerm, SolverOptions, build_nlp, solve_nlp
-from ...nlp.lsq import ConstrainedLeastSquares, LeastSquaresOptions
+from ...nlp.compiled import compiled_functions
+from ...nlp.lsq import ConstrainedLeastSquares, LeastSquaresOptions, Evaluator
+from ...nlp.markers import marker_data
 from ...nlp.problem import IPOPT_SOLVED
 from ...units import MM
 from .calibrate import Calibration
@@ -120,17 +123,33 @@ def marker_residual(built: BuiltNLP) -> Any:
     return ca.repmat(w.T, 3, 1).reshape((-1, 1)) * errors
 
 
+#: the least-squares frame solver compiles its derivatives (once per leg, some 20 s) for trials this long
+COMPILE_FRAMES = 5000
+
+
 class FrameSolver:
     """A built one-sample NLP re-solved frame after frame, by IPOPT (``method='ipopt'``: the NLP layer's
     :meth:`BuiltNLP.solver`, created once) or by the constrained least-squares solver made for this shape
     (``method='least_squares'``: :class:`~kneeopt.nlp.lsq.ConstrainedLeastSquares`, the same objective,
     constraints and data, its multipliers carried from frame to frame). Either way the configuration comes from
-    the twin's chart and the closure residual from the constraints, with none of the reports
-    :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data`` (they cost as much as IPOPT here).
-    The first frame is also solved by :func:`~kneeopt.nlp.solve_nlp`, and the two must agree
-    (``tests/test_markers_mko.py``); the two methods must agree (``tests/test_frame_solver.py``)."""
+    the twin's chart, the closure residual from the constraints and the model markers from the twin, in one
+    evaluation, with none of the reports :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data``
+    (they cost as much as IPOPT here). The solver keeps its own copy of the NLP's data (:attr:`p`, changed by
+    :meth:`set_data`), so a frame costs no more than the solve. The first frame is also solved by
+    :func:`~kneeopt.nlp.solve_nlp`, and the two must agree (``tests/test_markers_mko.py``); the two methods must
+    agree (``tests/test_frame_solver.py``).
 
-    def __init__(self, built: BuiltNLP, method: str = "ipopt"):
+    Parameters
+    ----------
+    built : BuiltNLP
+        One free sample, no other variable; its current data are the first frame's.
+    method : {'ipopt', 'least_squares'}
+    compile : bool
+        Least squares: evaluate its derivatives and the read-back compiled to C (:mod:`kneeopt.nlp.compiled`,
+        cached); where that cannot be done, CasADi's evaluation, and :attr:`compile_failure` says why.
+    """
+
+    def __init__(self, built: BuiltNLP, method: str = "ipopt", compile: bool = False):
         import casadi as ca
 
         twin = built.twin
@@ -140,42 +159,72 @@ class FrameSolver:
             raise UnknownNameError("frame solver", method, list(FRAME_SOLVERS))
         self.built = built
         self.method = method
+        self.p: FloatArray = built.p_values.copy()
+        self._slices = {name: built._slice(name)[0] for name in built.data_names}
+        self._q0 = self._slices["s0.q0"]
         self._ipopt = built.solver() if method == "ipopt" else None
         self._lsq = (ConstrainedLeastSquares(built, marker_residual(built),
                                              LeastSquaresOptions(max_iter=built.problem.options.max_iter))
                      if method == "least_squares" else None)
         self._multipliers: FloatArray | None = None
-        self._g = ca.Function("g", [built.x, built.p], [built.g])
-        self._chart = twin.configuration_function()
+        markers = [m for t in built.problem.terms if isinstance(t, MarkerTerm) for m in t.markers]
+        q = twin.chart(built.p[self._q0.start:self._q0.stop], built.x)
+        placements = twin.placements(q, ca.DM(twin.theta0()))
+        out = ca.vertcat(q, built.g, *[placements[m].p for m in markers])
+        self._report = Evaluator(ca.Function("report", [ca.vertcat(built.x, built.p)], [out]))
+        self._sizes = (twin.nq, built.n_constraints, len(markers))
         self._quaternions = [slice(j.idx_q, j.idx_q + 4) if j.type == "spherical" else slice(j.idx_q + 3, j.idx_q + 7)
                              for j in twin.joints.values() if j.type in ("spherical", "floating")]
+        self.compiled = False
+        self.compile_failure = ""
+        if compile and self._lsq is not None:
+            fns, self.compile_failure = compiled_functions(
+                [*self._lsq.functions, self._report.function], f"frame_{built.problem.name}")
+            if fns is not None:
+                self._lsq.use(fns[:-1])
+                self._report = Evaluator(fns[-1])
+                self.compiled = True
+        #: the model markers [m] (k, 3) of the last solve (in the order of the problem's marker terms)
+        self.marker_positions: FloatArray = np.zeros((len(markers), 3))
+
+    def set_data(self, values: Mapping[str, npt.ArrayLike]) -> None:
+        """New data (``BuiltNLP.set_data``'s names and shapes, e.g. ``MarkerTerm.frame_data``) for the next solves,
+        unchecked: they come from the marker term's own reader (finite, NaN replaced)."""
+        for name, v in values.items():
+            self.p[self._slices[name]] = np.asarray(v, dtype=float).reshape(-1)
 
     def _run(self) -> tuple[str, int, FloatArray]:
-        """The chosen solver from the NLP's current start and data: status, iterations, x."""
+        """The chosen solver from the chart's origin with the current data: status, iterations, x."""
         b = self.built
+        x0 = np.zeros(b.n_variables)
         if self._lsq is not None:
-            res = self._lsq.solve(b.x0, b.p_values, self._multipliers)
+            res = self._lsq.solve(x0, self.p, self._multipliers)
             if res.status == "solved":
                 self._multipliers = res.multipliers
             return res.status, res.iterations, res.x
         assert self._ipopt is not None
-        out = self._ipopt(x0=b.x0, p=b.p_values, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+        out = self._ipopt(x0=x0, p=self.p, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
         stats = self._ipopt.stats()
         rs = str(stats.get("return_status", "unknown"))
         status = "solved" if rs in IPOPT_SOLVED else rs.replace("_", " ").lower()
         return status, int(stats.get("iter_count", -1)), np.array(out["x"], dtype=float).reshape(-1)
 
     def solve(self, q_start: FloatArray) -> tuple[str, int, FloatArray, float]:
-        """Solve from configuration ``q_start`` (the chart centred on it: ``BuiltNLP.set_initial``) with the NLP's
-        current data: status ('solved' or the solver's failure in words), iterations, the configuration (nq,) and
-        the largest closure residual [mm]."""
+        """Solve from configuration ``q_start`` (nq,) (the chart centred on it, as ``BuiltNLP.set_initial``) with
+        the current data: status ('solved' or the solver's failure in words), iterations, the configuration
+        (nq,) and the largest closure residual [mm]; the model markers in :attr:`marker_positions`."""
         b = self.built
-        b.set_initial({"s0": q_start})
-        q0 = b.data("s0.q0")
+        self.p[self._q0] = q_start
         status, iterations, x = self._run()
-        g = np.array(self._g(x, b.p_values), dtype=float).reshape(-1)
-        viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if g.size else 0.0
-        q: FloatArray = np.array(self._chart(q0, x), dtype=float).reshape(-1)
+        nx = b.n_variables
+        self._report.buffer[:nx] = x
+        self._report.buffer[nx:] = self.p
+        out = self._report()
+        nq, m, k = self._sizes
+        q: FloatArray = out[:nq]
+        g = out[nq:nq + m]
+        self.marker_positions = out[nq + m:].reshape(k, 3)
+        viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if m else 0.0
         for sl in self._quaternions:
             q[sl] /= np.linalg.norm(q[sl])
         return status, iterations, q, viol
@@ -229,7 +278,7 @@ class TrialFit:
 def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTrial, ms: MarkerSet,
               frames: np.ndarray | None = None, options: SolverOptions | None = None,
               progress: Callable[[int, int], object] | None = None,
-              frame_solver: str = DEFAULT_FRAME_SOLVER) -> TrialFit:
+              frame_solver: str = DEFAULT_FRAME_SOLVER, compile: bool | None = None) -> TrialFit:
     """Fit the leg to every frame (see the module docstring).
 
     Parameters
@@ -240,6 +289,9 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
         IPOPT's settings (the least-squares solver takes their ``max_iter``).
     frame_solver : {'ipopt', 'least_squares'}
         Which solver fits each frame (:class:`FrameSolver`).
+    compile : bool, optional
+        Least squares: its derivatives compiled to C (:class:`FrameSolver`); default: when the trial has
+        :data:`COMPILE_FRAMES` frames to fit or more.
     progress : callable, optional
         ``progress(done, total)`` after each frame.
     """
@@ -275,27 +327,24 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     opts = options or DEFAULT_SOLVER
     problem = Problem(leg, [Sample(q0)], [], [term], closures=True, options=opts, name="markers")
     built = build_nlp(problem)
-    solver = FrameSolver(built, frame_solver)
+    if compile is None:  # compiling takes some 20 s once per leg: worth it for long trials, or when done already
+        compile = frame_solver == "least_squares" and len(todo) >= COMPILE_FRAMES
+    solver = FrameSolver(built, frame_solver, compile)
+    data = marker_data(P, np.broadcast_to(weights, P.shape[:2]))  # every frame at once: NaN replaced
     q_start = q0
-    from ...kinematics.state import Kinematics
-
-    kin = Kinematics(leg)
     for i, f in enumerate(frames):
         if f in skipped:
             if progress:
                 progress(i + 1, n)
             continue
-        built.set_data(term.frame_data(P[f:f + 1], W0))
+        solver.set_data({f"{term.name}.{key}": v[f:f + 1] for key, v in data.items()})
         t0 = time.perf_counter()
         status[i], iters[i], q, closure[i] = solver.solve(q_start)
         times[i] = time.perf_counter() - t0
         if status[i] == "solved":
             q_start = q  # the next frame starts here, its chart centred here
         Q[i] = q
-        kin.update(q, jacobians=False)
-        model = np.array([kin.position(m) for m in labels])
-        d = np.linalg.norm(model - P[f], axis=1) / MM
-        marker_mm[i] = d  # NaN where the marker is missing
+        marker_mm[i] = np.linalg.norm(solver.marker_positions - P[f], axis=1) / MM  # NaN where the marker is missing
         if progress:
             progress(i + 1, n)
     return TrialFit(frames, status, Q, closure, marker_mm, iters, times, short, labels, built.build_time_s)
