@@ -4,15 +4,20 @@ The hinge-knee leg of ``problems/jam_lenhart2015_overground_hinge.toml`` (calibr
 trial) is written as an OpenSim model: pelvis on a ``FreeJoint``, ball joints at the hip and the ankle
 centres, a ``PinJoint`` about the hinge's axis at the knee, every marker on its body at the calibrated
 position. OpenSim's ``InverseKinematicsSolver`` tracks the 515 frames of the overground walk (every marker
-weight 1, as the MKO's); kneeopt's MKO fits the same frames. Both minimise the same sum of squared marker
-distances over the same configurations, so their knee angles must agree; the script prints each one's
-frames per second, marker RMS, and the largest difference of their knee flexion. OpenSim's PinJoint turns
+weight 1, as the MKO's); kneeopt's MKO fits the same frames, in the same process one after the other, with each
+frame solver: IPOPT, the constrained least squares (``[mko] solver = "least_squares"``, ``kneeopt.nlp.lsq``)
+evaluated by CasADi, and the same with its derivatives compiled to C (compiled, or loaded from the cache, before
+the timing; the time it took is printed). Both minimise the same sum of squared marker distances over the same
+configurations, so their knee angles must agree; the script prints each one's frames per second, its ratio to
+OpenSim's, marker RMS, and the largest difference of their knee flexion (``--profile``: where kneeopt's time
+goes, by cProfile, which slows what it measures). OpenSim's PinJoint turns
 the shank in the femur frame, kneeopt's hinge the femur in the tibia frame: the coordinates are opposite.
 OpenSim runs in a child process: its wheel carries a CasADi library of its own, and CasADi's and OpenSim's
 Python modules cannot be loaded into one process.
 
 Usage: ``KNEEOPT_SHARED_DATA=../shared/data python benchmarks/markers_opensim.py [--accuracy 1e-5]``
-(needs ``pip install opensim``). The last line is ``opensim_fps=... kneeopt_fps=... ratio=...``.
+(needs ``pip install opensim``). The last line is ``opensim_fps=... ipopt_fps=... ipopt_ratio=...
+least_squares_fps=... least_squares_compiled_fps=... least_squares_compiled_ratio=...``.
 """
 
 from __future__ import annotations
@@ -114,6 +119,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--accuracy", type=float, default=1e-5, help="OpenSim IK accuracy (default 1e-5)")
     ap.add_argument("--out", default="out/markers_opensim", help="folder of the .osim model and the results")
+    ap.add_argument("--profile", action="store_true", help="print where kneeopt's time goes (cProfile)")
     ap.add_argument("--opensim-run", nargs=3, metavar=("GEOMETRY", "TRC", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.opensim_run:
@@ -137,24 +143,48 @@ def main() -> None:
     subprocess.run([_sys.executable, __file__, "--accuracy", str(args.accuracy), "--opensim-run",
                     str(out / "geometry.json"), str(spec.trial), str(out / "opensim.json")], check=True)
     res = json.loads((out / "opensim.json").read_text())
-    t0 = time.perf_counter()
-    fit = fit_trial(leg, knee, cal, trial, spec.marker_set, None, spec.solver)
-    ko_time = time.perf_counter() - t0
-    js = leg.pinocchio.joints["knee"]
-    q_knee = fit.configurations[:, js.idx_q]
     n = trial.n_frames
-    os_fps, ko_fps = n / res["wall_s"], n / ko_time
+    os_fps = n / res["wall_s"]
     os_rms = float(np.sqrt(np.mean(np.array(res["errors_m"]) ** 2)) * 1e3)
-    ko_rms = float(np.sqrt(np.nanmean(fit.marker_mm ** 2)))
-    diff = float(np.degrees(np.abs(q_knee + np.array(res["knee"])).max()))
     print(f"OpenSim 4.6 IK (accuracy {args.accuracy:g}, a process of its own): {n} frames in {res['wall_s']:.2f} s, "
-          f"{os_fps:.1f} frames/s, marker RMS {os_rms:.3f} mm ({res['markers']} markers)")
-    print(f"kneeopt MKO: {int(fit.solved.sum())}/{n} frames solved in {ko_time:.2f} s, {ko_fps:.1f} frames/s, "
-          f"marker RMS {ko_rms:.3f} mm")
-    print(f"largest knee flexion difference (kneeopt hinge angle + OpenSim pin angle): {diff:.4f} deg")
-    print(f"opensim_fps={os_fps:.1f} kneeopt_fps={ko_fps:.1f} ratio={ko_fps / os_fps:.2f} "
-          f"opensim_rms_mm={os_rms:.3f} kneeopt_rms_mm={ko_rms:.3f} knee_diff_deg={diff:.4f}")
+          f"{os_fps:.1f} frames/s, marker RMS {os_rms:.3f} mm ({res['markers']} markers)", flush=True)
+    # the compiled derivatives of the least-squares solver: compiled (or loaded from the cache) before timing
+    t0 = time.perf_counter()
+    warm = fit_trial(leg, knee, cal, trial, spec.marker_set, np.arange(2), spec.solver,
+                     frame_solver="least_squares", compile=True)
+    print(f"least-squares derivatives compiled or loaded in {time.perf_counter() - t0:.1f} s", flush=True)
+    del warm
+    js = leg.pinocchio.joints["knee"]
+    line = [f"opensim_fps={os_fps:.1f}", f"opensim_rms_mm={os_rms:.3f}"]
+    for label, solver, compiled in (("IPOPT", "ipopt", False), ("least squares", "least_squares", False),
+                                    ("least squares, compiled", "least_squares", True)):
+        profile = None
+        if args.profile:
+            import cProfile
 
+            profile = cProfile.Profile()
+            profile.enable()
+        t0 = time.perf_counter()
+        fit = fit_trial(leg, knee, cal, trial, spec.marker_set, None, spec.solver, frame_solver=solver,
+                        compile=compiled)
+        ko_time = time.perf_counter() - t0
+        if profile is not None:
+            import pstats
+
+            profile.disable()
+            print(f"--- where the time goes: kneeopt MKO, {label} (cProfile, the 12 largest by own time)")
+            pstats.Stats(profile).sort_stats("tottime").print_stats(12)
+        ko_fps = n / ko_time
+        ko_rms = float(np.sqrt(np.nanmean(fit.marker_mm ** 2)))
+        diff = float(np.degrees(np.abs(fit.configurations[:, js.idx_q] + np.array(res["knee"])).max()))
+        print(f"kneeopt MKO, {label}: {int(fit.solved.sum())}/{n} frames solved in {ko_time:.2f} s, {ko_fps:.1f} "
+              f"frames/s ({ko_fps / os_fps:.2f} x OpenSim), marker RMS {ko_rms:.4f} mm "
+              f"({ko_rms - os_rms:+.4f} mm from OpenSim's), {fit.iterations.mean():.2f} iterations a frame; "
+              f"largest knee flexion difference from OpenSim {diff:.4f} deg", flush=True)
+        key = solver if not compiled else "least_squares_compiled"
+        line += [f"{key}_fps={ko_fps:.1f}", f"{key}_ratio={ko_fps / os_fps:.2f}", f"{key}_rms_mm={ko_rms:.4f}",
+                 f"{key}_knee_diff_deg={diff:.4f}"]
+    print(" ".join(line))
 
 if __name__ == "__main__":
     main()

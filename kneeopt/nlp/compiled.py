@@ -59,23 +59,25 @@ def _source(functions: Sequence[ca.Function], name: str) -> str:
             os.chdir(cwd)
 
 
-def library_path(functions: Sequence[ca.Function], name: str) -> tuple[Path, str]:
-    """Where the library of ``functions`` is (or would be) cached, and its C source."""
-    src = _source(functions, name)
-    key = hashlib.sha256((ca.__version__ + "\n" + " ".join(FLAGS) + "\n" + src).encode()).hexdigest()[:20]
-    return cache_dir() / f"{name}_{key}.so", src
+def library_path(functions: Sequence[ca.Function], name: str) -> Path:
+    """Where the library of ``functions`` is (or would be) cached: named after a hash of their serialised form
+    (CasADi's own, which holds every operation and constant), of CasADi's version and of the compiler's flags."""
+    text = "\n".join([ca.__version__, " ".join(FLAGS), *(fn.serialize() for fn in functions)])
+    return cache_dir() / f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:20]}.so"
 
 
-def is_cached(functions: Sequence[ca.Function], name: str) -> bool:
-    """True when the library of ``functions`` is in the cache already (no compiling needed)."""
-    return library_path(functions, name)[0].is_file()
+#: libraries loaded in this process, by path
+_LOADED: dict[Path, list[ca.Function]] = {}
 
 
 def compiled_functions(functions: Sequence[ca.Function], name: str) -> tuple[list[ca.Function] | None, str]:
     """The same functions (same names, inputs and outputs) from a compiled C library, compiling it when it is not
     cached; or None and the reason (no compiler, the compiler's own words) when that cannot be done."""
-    path, src = library_path(functions, name)
+    path = library_path(functions, name)
+    if path in _LOADED:
+        return _LOADED[path], ""
     if not path.is_file():
+        src = _source(functions, name)
         cc = compiler()
         if cc is None:
             return None, "no C compiler found ($CC, cc, gcc, clang)"
@@ -90,6 +92,7 @@ def compiled_functions(functions: Sequence[ca.Function], name: str) -> tuple[lis
                 return None, f"{Path(cc).name} failed on {name}.c: {words}"
             os.replace(lib, path)
     try:
-        return [ca.external(fn.name(), str(path)) for fn in functions], ""
+        _LOADED[path] = [ca.external(fn.name(), str(path)) for fn in functions]
+        return _LOADED[path], ""
     except RuntimeError as exc:
         return None, f"the compiled library {path} does not load: {' '.join(str(exc).split())[:300]}"

@@ -34,10 +34,13 @@ not enforced on the way.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from ..errors import DataError
 from ..geometry.rotations import FloatArray
@@ -114,10 +117,9 @@ class Evaluator:
         return self.out.copy()
 
 
-@dataclass(frozen=True)
-class _Point:
-    """One evaluation at input ``z = [x; p; lambda]``: ``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n)
-    and the Hessian of the Lagrangian ``H`` (n, n)."""
+class _Point(NamedTuple):
+    """One evaluation at input ``z = [x; p; lambda]``: ``f``, ``grad f`` (n,), ``g - target`` (m,), ``J`` (m, n),
+    the Hessian of the Lagrangian ``H`` (n, n), and whether all of them are finite."""
 
     z: FloatArray
     f: float
@@ -125,6 +127,7 @@ class _Point:
     g: FloatArray
     J: FloatArray
     H: FloatArray
+    finite: bool
 
 
 class ConstrainedLeastSquares:
@@ -196,7 +199,8 @@ class ConstrainedLeastSquares:
         z[n + self.n_p:] = lam
         o = self._kkt()
         a, b, c, d = self._cuts
-        return _Point(z.copy(), float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:].reshape(n, n))
+        return _Point(z.copy(), float(o[0]), o[a:b], o[b:c], o[c:d].reshape(m, n), o[d:].reshape(n, n),
+                      math.isfinite(float(o.sum())))
 
     def gauss_newton(self, pt: _Point) -> FloatArray:
         """``2 J_r^T J_r + d2(lambda^T g)/dx2`` (n, n) at the point of ``pt``."""
@@ -212,29 +216,27 @@ class ConstrainedLeastSquares:
     def step(self, pt: _Point) -> tuple[FloatArray, FloatArray] | None:
         """The step ``dx`` (n,) and the new multipliers (m,), by the null-space method with the reduced Hessian
         made positive semi-definite (see the module docstring); None when ``J`` (m, n) is rank-deficient."""
-        n, m = self.n, self.m
-        if m:
-            Q, R = np.linalg.qr(pt.J.T, mode="complete")
-            R1 = R[:m]
-            d = np.abs(np.diag(R1))
-            if d.min() <= 1e-12 * max(d.max(), 1.0):
-                return None
-            Y, Z = Q[:, :m], Q[:, m:]
-            dy = Y @ np.linalg.solve(R1.T, -pt.g)
-            H = pt.H
-            w, V = np.linalg.eigh(Z.T @ H @ Z)
-        else:
-            dy = np.zeros(n)
-            H = pt.H
-            w, V = np.linalg.eigh(H)
-        if w.min() < -_tiny(w) and self._gn is not None:
+        m = self.m
+        H = pt.H
+        if not m:
+            u, negative = _solve_psd(H, pt.grad)
+            if negative and self._gn is not None:
+                u, _ = _solve_psd(self.gauss_newton(pt), pt.grad)
+            return -u, np.zeros(0)
+        Q, R = np.linalg.qr(pt.J.T, mode="complete")
+        R1 = R[:m]
+        d = np.abs(np.diag(R1))
+        if d.min() <= 1e-12 * max(d.max(), 1.0):
+            return None
+        Y, Z = Q[:, :m], Q[:, m:]
+        dy = Y @ np.linalg.solve(R1.T, -pt.g)
+        u, negative = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
+        if negative and self._gn is not None:
             H = self.gauss_newton(pt)
-            w, V = np.linalg.eigh(Z.T @ H @ Z if m else H)
-        if m:
-            dx = dy - Z @ _pseudo_solve(w, V, Z.T @ (pt.grad + H @ dy))
-            lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx)))
-            return dx, lam
-        return -_pseudo_solve(w, V, pt.grad), np.zeros(0)
+            u, _ = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
+        dx = dy - Z @ u
+        lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx)))
+        return dx, lam
 
     # ------------------------------------------------------------------ solving
     def project(self, x: FloatArray, p: FloatArray, lam: FloatArray, point: _Point) -> tuple[FloatArray, _Point] | None:
@@ -270,7 +272,7 @@ class ConstrainedLeastSquares:
         x, point = start
         for it in range(1, o.max_iter + 1):
             f = point.f
-            if not (np.isfinite(f) and np.isfinite(point.grad).all() and np.isfinite(point.H).all()):
+            if not point.finite:
                 return LeastSquaresResult("non-finite value", it, x, lam, f)
             st = self.step(point)
             if st is None:
@@ -301,6 +303,18 @@ class ConstrainedLeastSquares:
 def _flat(A: ca.SX) -> ca.SX:
     """A matrix as a dense column, row after row."""
     return ca.vec(ca.densify(A).T)
+
+
+def _solve_psd(A: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:
+    """``A^+ b`` for a symmetric ``A`` (k, k) made positive semi-definite, and whether ``A`` has a negative
+    eigenvalue: by Cholesky's factor where ``A`` is positive definite with no pivot below 1e-9 of its largest
+    diagonal entry (the exact Newton step), else by :func:`_pseudo_solve`."""
+    L, info = dpotrf(A, lower=1, clean=0)
+    if info == 0 and float(L.diagonal().min()) ** 2 > 1e-9 * float(A.diagonal().max()):
+        out: FloatArray = dpotrs(L, b, lower=1)[0]
+        return out, False
+    w, V = np.linalg.eigh(A)
+    return _pseudo_solve(w, V, b), bool(w.min() < -_tiny(w))
 
 
 def _tiny(w: FloatArray) -> float:

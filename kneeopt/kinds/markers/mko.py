@@ -186,6 +186,8 @@ class FrameSolver:
                 self.compiled = True
         #: the model markers [m] (k, 3) of the last solve (in the order of the problem's marker terms)
         self.marker_positions: FloatArray = np.zeros((len(markers), 3))
+        #: the last solve's answer in the chart centred on its ``q_start`` (nv,) [rad, m]
+        self.step: FloatArray = np.zeros(built.n_variables)
 
     def set_data(self, values: Mapping[str, npt.ArrayLike]) -> None:
         """New data (``BuiltNLP.set_data``'s names and shapes, e.g. ``MarkerTerm.frame_data``) for the next solves,
@@ -193,10 +195,9 @@ class FrameSolver:
         for name, v in values.items():
             self.p[self._slices[name]] = np.asarray(v, dtype=float).reshape(-1)
 
-    def _run(self) -> tuple[str, int, FloatArray]:
-        """The chosen solver from the chart's origin with the current data: status, iterations, x."""
+    def _run(self, x0: FloatArray) -> tuple[str, int, FloatArray]:
+        """The chosen solver from ``x0`` (nv,) in the chart with the current data: status, iterations, x."""
         b = self.built
-        x0 = np.zeros(b.n_variables)
         if self._lsq is not None:
             res = self._lsq.solve(x0, self.p, self._multipliers)
             if res.status == "solved":
@@ -209,13 +210,14 @@ class FrameSolver:
         status = "solved" if rs in IPOPT_SOLVED else rs.replace("_", " ").lower()
         return status, int(stats.get("iter_count", -1)), np.array(out["x"], dtype=float).reshape(-1)
 
-    def solve(self, q_start: FloatArray) -> tuple[str, int, FloatArray, float]:
+    def solve(self, q_start: FloatArray, x_start: FloatArray | None = None) -> tuple[str, int, FloatArray, float]:
         """Solve from configuration ``q_start`` (nq,) (the chart centred on it, as ``BuiltNLP.set_initial``) with
         the current data: status ('solved' or the solver's failure in words), iterations, the configuration
-        (nq,) and the largest closure residual [mm]; the model markers in :attr:`marker_positions`."""
+        (nq,) and the largest closure residual [mm]; the model markers in :attr:`marker_positions`, the answer's
+        tangent coordinates in :attr:`step`. ``x_start`` (nv,): the start in that chart (default: its origin)."""
         b = self.built
         self.p[self._q0] = q_start
-        status, iterations, x = self._run()
+        status, iterations, x = self._run(np.zeros(b.n_variables) if x_start is None else x_start)
         nx = b.n_variables
         self._report.buffer[:nx] = x
         self._report.buffer[nx:] = self.p
@@ -224,6 +226,7 @@ class FrameSolver:
         q: FloatArray = out[:nq]
         g = out[nq:nq + m]
         self.marker_positions = out[nq + m:].reshape(k, 3)
+        self.step = x
         viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if m else 0.0
         for sl in self._quaternions:
             q[sl] /= np.linalg.norm(q[sl])
@@ -332,17 +335,23 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     solver = FrameSolver(built, frame_solver, compile)
     data = marker_data(P, np.broadcast_to(weights, P.shape[:2]))  # every frame at once: NaN replaced
     q_start = q0
+    # the chart is centred on the last answer; where that is the frame before and its own chart was centred
+    # on the frame before it, the solve starts at that frame's step again (constant velocity), else at the centre
+    velocity: FloatArray | None = None
+    last = -2
     for i, f in enumerate(frames):
         if f in skipped:
             if progress:
                 progress(i + 1, n)
             continue
+        x_start = velocity if last == f - 1 else None
         solver.set_data({f"{term.name}.{key}": v[f:f + 1] for key, v in data.items()})
         t0 = time.perf_counter()
-        status[i], iters[i], q, closure[i] = solver.solve(q_start)
+        status[i], iters[i], q, closure[i] = solver.solve(q_start, x_start)
         times[i] = time.perf_counter() - t0
         if status[i] == "solved":
-            q_start = q  # the next frame starts here, its chart centred here
+            velocity = solver.step.copy() if last == f - 1 else None
+            q_start, last = q, f  # the next frame's chart is centred here
         Q[i] = q
         marker_mm[i] = np.linalg.norm(solver.marker_positions - P[f], axis=1) / MM  # NaN where the marker is missing
         if progress:
