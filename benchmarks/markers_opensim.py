@@ -9,7 +9,10 @@ frame solver: IPOPT, the constrained least squares (``[mko] solver = "least_squa
 evaluated by CasADi, and the same with its derivatives compiled to C (compiled, or loaded from the cache, before
 the timing; the time it took is printed). Both minimise the same sum of squared marker distances over the same
 configurations, so their knee angles must agree; the script prints each one's frames per second, its ratio to
-OpenSim's, marker RMS, and the largest difference of their knee flexion (``--profile``: where kneeopt's time
+OpenSim's, marker RMS, and the largest difference of their knee flexion. OpenSim's time is its IK solver's
+``assemble`` and ``track`` calls (the model, ``initSystem`` and the solver's creation not counted); kneeopt's is
+given both ways: the frames alone (each frame's solve and read-back, as ``track``) and the whole fit with the
+NLP's build and the solver's creation (``--profile``: where kneeopt's time
 goes, by cProfile, which slows what it measures). OpenSim's PinJoint turns
 the shank in the femur frame, kneeopt's hinge the femur in the tibia frame: the coordinates are opposite.
 OpenSim runs in a child process: its wheel carries a CasADi library of its own, and CasADi's and OpenSim's
@@ -174,16 +177,18 @@ def main() -> None:
             profile.disable()
             print(f"--- where the time goes: kneeopt MKO, {label} (cProfile, the 12 largest by own time)")
             pstats.Stats(profile).sort_stats("tottime").print_stats(12)
-        ko_fps = n / ko_time
+        ko_fps = n / ko_time  # the whole fit_trial: the NLP's build and the solver's creation included
+        frame_fps = n / float(fit.solve_time_s.sum())  # the frames alone (solve and read-back), as OpenSim's track
         ko_rms = float(np.sqrt(np.nanmean(fit.marker_mm ** 2)))
         diff = float(np.degrees(np.abs(fit.configurations[:, js.idx_q] + np.array(res["knee"])).max()))
-        print(f"kneeopt MKO, {label}: {int(fit.solved.sum())}/{n} frames solved in {ko_time:.2f} s, {ko_fps:.1f} "
-              f"frames/s ({ko_fps / os_fps:.2f} x OpenSim), marker RMS {ko_rms:.4f} mm "
-              f"({ko_rms - os_rms:+.4f} mm from OpenSim's), {fit.iterations.mean():.2f} iterations a frame; "
-              f"largest knee flexion difference from OpenSim {diff:.4f} deg", flush=True)
+        print(f"kneeopt MKO, {label}: {int(fit.solved.sum())}/{n} frames solved; the frames alone {frame_fps:.1f} "
+              f"frames/s ({frame_fps / os_fps:.2f} x OpenSim); with the build, {ko_time:.2f} s, {ko_fps:.1f} frames/s "
+              f"({ko_fps / os_fps:.2f} x); marker RMS {ko_rms:.4f} mm ({ko_rms - os_rms:+.4f} mm from OpenSim's), "
+              f"{fit.iterations.mean():.2f} iterations a frame; largest knee flexion difference from OpenSim "
+              f"{diff:.4f} deg", flush=True)
         key = solver if not compiled else "least_squares_compiled"
-        line += [f"{key}_fps={ko_fps:.1f}", f"{key}_ratio={ko_fps / os_fps:.2f}", f"{key}_rms_mm={ko_rms:.4f}",
-                 f"{key}_knee_diff_deg={diff:.4f}"]
+        line += [f"{key}_fps={frame_fps:.1f}", f"{key}_ratio={frame_fps / os_fps:.2f}",
+                 f"{key}_with_build_fps={ko_fps:.1f}", f"{key}_rms_mm={ko_rms:.4f}", f"{key}_knee_diff_deg={diff:.4f}"]
     print(" ".join(line))
 
 if __name__ == "__main__":
