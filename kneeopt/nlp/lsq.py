@@ -18,9 +18,10 @@ manifold, by Newton steps with the exact Hessian of the Lagrangian ``L = f + lam
   minimum, where large residuals bend the objective), ``H`` is replaced by Gauss and Newton's
   ``2 J_r^T J_r + d2(lambda^T g)/dx2`` (when ``r`` is given), and any eigenvalue still negative shifts all of
   them up (Levenberg and Marquardt's damping), so the step is a descent direction;
-- a step longer than ``max_step`` is shortened; after the step, minimum-norm Newton steps ``-J^+ g`` bring the
-  point back onto the constraints (:meth:`ConstrainedLeastSquares.project`), and a backtracking (Armijo) line
-  search on ``f`` takes the step or a fraction of it. Near the answer the full step is taken and the
+- a step longer than ``max_step`` is shortened; after the step, where the constraints are off by more than
+  ``restore_tol``, minimum-norm Newton steps ``-J^+ g`` bring the point back onto them
+  (:meth:`ConstrainedLeastSquares.project`), and a backtracking (Armijo) line search on the exact penalty
+  ``f + nu |g|_1`` (``nu`` above the multipliers and at least ``penalty``) takes the step or a fraction of it. Near the answer the full step is taken and the
   convergence is quadratic.
 
 It stops when the step is below ``step_tol`` (in the variables' units: rad, m) at a point whose constraints are
@@ -40,7 +41,7 @@ from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
+from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtrs
 
 from ..errors import DataError
 from ..geometry.rotations import FloatArray
@@ -75,6 +76,13 @@ class LeastSquaresOptions:
         answer a Newton step's decrease is below what the objective's rounding resolves: the positions of the
         markers, some 1 m from the lab's origin, are known to some 1e-15 m, their squared residuals to some 1e-12
         of their sum).
+    penalty : float
+        The least weight ``nu`` of the constraints in the line search's penalty ``f + nu |g|_1`` (per unit of
+        constraint, in the objective's units), so that restoring the constraints counts where the multipliers are
+        near zero.
+    restore_tol : float
+        The constraints' residual [their units] above which a point is brought back onto them
+        (:meth:`ConstrainedLeastSquares.project`); below it, the steps' own range part restores them.
     max_projections : int
         Newton steps back onto the constraints after a step (:meth:`ConstrainedLeastSquares.project`).
     """
@@ -86,6 +94,8 @@ class LeastSquaresOptions:
     min_step: float = 1e-10
     max_step: float = 0.2
     max_projections: int = 20
+    restore_tol: float = 1e-6
+    penalty: float = 1.0
     noise: float = 1e-11
 
 
@@ -223,40 +233,46 @@ class ConstrainedLeastSquares:
             if negative and self._gn is not None:
                 u, _ = _solve_psd(self.gauss_newton(pt), pt.grad)
             return -u, np.zeros(0)
-        Q, R = np.linalg.qr(pt.J.T, mode="complete")
-        R1 = R[:m]
-        d = np.abs(np.diag(R1))
-        if d.min() <= 1e-12 * max(d.max(), 1.0):
+        n = self.n
+        qr, tau, _, info = dgeqrf(pt.J.T.copy())  # J^T = Q [R; 0]
+        d = np.abs(qr.diagonal())
+        if info != 0 or d.min() <= 1e-12 * max(float(d.max()), 1.0):
             return None
+        full = np.zeros((n, n))
+        full[:, :m] = qr
+        Q = dorgqr(full, tau)[0]
         Y, Z = Q[:, :m], Q[:, m:]
-        dy = Y @ np.linalg.solve(R1.T, -pt.g)
+        R1 = qr[:m]  # its upper triangle is R
+        dy = Y @ dtrtrs(R1, -pt.g, lower=0, trans=1)[0]
         u, negative = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
         if negative and self._gn is not None:
             H = self.gauss_newton(pt)
             u, _ = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
         dx = dy - Z @ u
-        lam = np.linalg.solve(R1, -(Y.T @ (pt.grad + H @ dx)))
+        lam = dtrtrs(R1, -(Y.T @ (pt.grad + H @ dx)), lower=0)[0]
         return dx, lam
 
     # ------------------------------------------------------------------ solving
     def project(self, x: FloatArray, p: FloatArray, lam: FloatArray, point: _Point) -> tuple[FloatArray, _Point] | None:
-        """Back onto the constraints from ``x`` (whose evaluation is ``point``): minimum-norm Newton steps
-        ``x - J^+ g`` until ``|g| <= constraint_tol``; None when they do not get there in ``max_projections`` steps
-        or the residual grows."""
+        """Back onto the constraints from ``x`` (whose evaluation is ``point``) where they are off by more than
+        ``restore_tol``: minimum-norm Newton steps ``x - J^T (J J^T)^-1 g`` until ``|g| <= constraint_tol``; None
+        when they do not get there in ``max_projections`` steps or the residual grows."""
         o = self.options
+        if not self.m or float(np.abs(point.g).max()) <= o.restore_tol:
+            return x, point
         last = np.inf
         for _ in range(o.max_projections + 1):
-            size = float(np.abs(point.g).max()) if self.m else 0.0
-            if not np.isfinite(size) or size >= last:
+            size = float(np.abs(point.g).max())
+            if not math.isfinite(size) or size >= last:
                 return None
             if size <= o.constraint_tol:
                 return x, point
             last = size
-            Q, R = np.linalg.qr(point.J.T)
-            d = np.abs(np.diag(R))
-            if d.min() <= 1e-12 * max(d.max(), 1.0):
+            J = point.J
+            L, info = dpotrf(J @ J.T, lower=1, clean=0)
+            if info != 0:
                 return None
-            x = x - Q @ np.linalg.solve(R.T, point.g)
+            x = x - J.T @ dpotrs(L, point.g, lower=1)[0]
             point = self.evaluate(x, p, lam)
         return None
 
@@ -270,6 +286,7 @@ class ConstrainedLeastSquares:
         if start is None:
             return LeastSquaresResult("constraints not restored", 0, x, lam, float("nan"))
         x, point = start
+        nu = 0.0
         for it in range(1, o.max_iter + 1):
             f = point.f
             if not point.finite:
@@ -279,19 +296,25 @@ class ConstrainedLeastSquares:
                 return LeastSquaresResult("rank-deficient constraint Jacobian", it, x, lam, f)
             dx, lam_new = st
             big = float(np.abs(dx).max())
-            if big <= o.step_tol:
+            if big <= o.step_tol and (not self.m or float(np.abs(point.g).max()) <= o.constraint_tol):
                 x = x + dx
                 ok = bool(np.all(x >= self.lbx) and np.all(x <= self.ubx))
                 return LeastSquaresResult("solved" if ok else "outside the variable bounds", it, x, lam_new, f)
             if big > o.max_step:  # beyond the linearisation's reach: a shorter step, the same direction
                 dx = dx * (o.max_step / big)
-            slope = float(point.grad @ dx)
+            # the exact penalty f + nu |g|_1 (nu above the multipliers): the points are on the constraints to
+            # within restore_tol, and a step that restores them may raise f
+            g1 = float(np.abs(point.g).sum()) if self.m else 0.0
+            nu = max(nu, o.penalty, 1.1 * float(np.abs(lam_new).max())) if self.m else 0.0
+            phi = f + nu * g1
+            slope = float(point.grad @ dx) - nu * g1
             a = 1.0
             while True:
                 xt = x + a * dx
                 trial = self.project(xt, p, lam_new, self.evaluate(xt, p, lam_new))
-                # rounding: a change of the objective within its noise is no increase
-                if trial is not None and trial[1].f <= f + o.armijo * a * slope + o.noise * abs(f):
+                # rounding: a change of the penalty within the objective's noise is no increase
+                if trial is not None and (trial[1].f + nu * float(np.abs(trial[1].g).sum())
+                                          <= phi + o.armijo * a * slope + o.noise * abs(f)):
                     break
                 a *= 0.5
                 if a < o.min_step:
