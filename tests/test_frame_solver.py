@@ -179,9 +179,12 @@ def test_the_spec_chooses_the_frame_solver(shared_data, tmp_path):
 
     text = (ROOT / "problems" / "jam_lenhart2015_overground_hinge.toml").read_text()
     text = text.replace('"../data/', f'"{ROOT / "data"}/')
-    good = tmp_path / "lsq.toml"
-    good.write_text(text + '\n[mko]\nsolver = "least_squares"\n')
-    assert load_problem(good).spec.frame_solver == "least_squares"
+    default = tmp_path / "default.toml"
+    default.write_text(text)
+    assert load_problem(default).spec.frame_solver == "least_squares"
+    reference = tmp_path / "ipopt.toml"
+    reference.write_text(text + '\n[mko]\nsolver = "ipopt"\n')
+    assert load_problem(reference).spec.frame_solver == "ipopt"
     bad = tmp_path / "bad.toml"
     bad.write_text(text + '\n[mko]\nsolver = "newton"\n')
     with pytest.raises(KneeoptError, match="ipopt"):

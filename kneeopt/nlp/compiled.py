@@ -62,7 +62,7 @@ def _source(functions: Sequence[ca.Function], name: str) -> str:
 def library_path(functions: Sequence[ca.Function], name: str) -> Path:
     """Where the library of ``functions`` is (or would be) cached: named after a hash of their serialised form
     (CasADi's own, which holds every operation and constant), of CasADi's version and of the compiler's flags."""
-    text = "\n".join([ca.__version__, " ".join(FLAGS), *(fn.serialize() for fn in functions)])
+    text = "\n".join([ca.CasadiMeta.version(), " ".join(FLAGS), *(fn.serialize() for fn in functions)])
     return cache_dir() / f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:20]}.so"
 
 

@@ -119,8 +119,8 @@ class Evaluator:
         self.buffer = np.zeros(fn.nnz_in(0))
         self.out = np.zeros(fn.nnz_out(0))
         self._buf, self._eval = fn.buffer()
-        self._buf.set_arg(0, memoryview(self.buffer))
-        self._buf.set_res(0, memoryview(self.out))
+        self._buf.set_arg(0, self.buffer.data, self.buffer.nbytes)
+        self._buf.set_res(0, self.out.data, self.out.nbytes)
 
     def __call__(self) -> FloatArray:
         self._eval()

@@ -259,7 +259,8 @@ def result_json(res: MarkersResult) -> dict[str, Any]:
         "closure_residual_max_mm": float(np.nanmax(fit.closure_mm[ok])) if ok.any() else None,
         "marker_rms_mm": rms_all,
         "marker_rms_per_marker_mm": per_marker_rms(fit),
-        "ipopt_iterations_mean": float(fit.iterations[ok].mean()) if ok.any() else None,
+        "frame_solver": res.spec.frame_solver,
+        "iterations_mean": float(fit.iterations[ok].mean()) if ok.any() else None,
         "solve_time_per_frame_s": float(fit.solve_time_s[ok].mean()) if ok.any() else None,
         "frames_per_second": float(ok.sum() / fit.solve_time_s[ok].sum()) if ok.any() else None,
         "build_time_s": fit.build_time_s,
@@ -321,7 +322,8 @@ def summary_lines(res: MarkersResult) -> list[str]:
              f"frames: {fr['solved']} solved of {fr['fitted']} fitted, {fr['skipped']} skipped (too few markers)"]
     if j["closure_residual_max_mm"] is not None:
         lines.append(f"closure residual: max {j['closure_residual_max_mm']:.3g} mm")
-        lines.append(f"marker RMS: {j['marker_rms_mm']:.2f} mm; IPOPT {j['ipopt_iterations_mean']:.1f} iterations, "
+        lines.append(f"marker RMS: {j['marker_rms_mm']:.2f} mm; {j['frame_solver']}: {j['iterations_mean']:.1f} "
+                     "iterations, "
                      f"{j['solve_time_per_frame_s'] * 1e3:.1f} ms a frame ({j['frames_per_second']:.0f} frames/s)")
     if fit_info := res.fit.whole_trial:
         nlps = fit_info["nlps"]

@@ -30,7 +30,7 @@ from ...leg.build import knee_anatomy
 from ...model.mechanism import Mechanism
 from ...nlp import BuiltNLP, MarkerTerm, Problem, Sample, SmoothnessTerm, SolverOptions, build_nlp, solve_nlp
 from ...nlp.compiled import compiled_functions
-from ...nlp.lsq import ConstrainedLeastSquares, LeastSquaresOptions, Evaluator
+from ...nlp.lsq import ConstrainedLeastSquares, Evaluator, LeastSquaresOptions
 from ...nlp.markers import marker_data
 from ...nlp.problem import IPOPT_SOLVED
 from ...units import MM
@@ -320,7 +320,7 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     status = ["skipped"] * n
     for i, f in enumerate(frames):
         if f in skipped:
-            status[i] = skipped[f]
+            status[i] = skipped[int(f)]
     if not todo:
         return TrialFit(frames, status, Q, closure, marker_mm, iters, times, short, labels, 0.0)
     W0 = np.broadcast_to(weights, (1, k))
@@ -351,7 +351,7 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
         times[i] = time.perf_counter() - t0
         if status[i] == "solved":
             velocity = solver.step.copy() if last == f - 1 else None
-            q_start, last = q, f  # the next frame's chart is centred here
+            q_start, last = q, int(f)  # the next frame's chart is centred here
         Q[i] = q
         marker_mm[i] = np.linalg.norm(solver.marker_positions - P[f], axis=1) / MM  # NaN where the marker is missing
         if progress:

@@ -24,7 +24,7 @@ data folder)::
     smoothness = 1.0                      # whole_trial: weight per deg (rotations) or mm (translations) of the
                                           # configuration's second difference between consecutive frames
     window = 0                            # whole_trial: frames per NLP (0: every frame in one NLP)
-    solver = "ipopt"                      # per frame: "ipopt" or "least_squares" (kneeopt.nlp.lsq)
+    solver = "least_squares"              # per frame: "least_squares" (kneeopt.nlp.lsq, default) or "ipopt"
 
     [solver]                              # optional IPOPT settings (the shared reader)
     max_iter = 300
@@ -47,7 +47,7 @@ DEFAULT_SOLVER = SolverOptions(max_iter=300, tol=1e-8, constr_viol_tol=1e-11,
 
 #: the solvers of one frame (``[mko] solver``): IPOPT, or the constrained least squares of :mod:`kneeopt.nlp.lsq`
 FRAME_SOLVERS = ("ipopt", "least_squares")
-DEFAULT_FRAME_SOLVER = "ipopt"
+DEFAULT_FRAME_SOLVER = "least_squares"
 
 
 @dataclass(frozen=True)
