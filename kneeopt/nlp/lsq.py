@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -119,8 +119,11 @@ class Evaluator:
         self.buffer = np.zeros(fn.nnz_in(0))
         self.out = np.zeros(fn.nnz_out(0))
         self._buf, self._eval = fn.buffer()
-        self._buf.set_arg(0, self.buffer.data, self.buffer.nbytes)
-        self._buf.set_res(0, self.out.data, self.out.nbytes)
+        # CasADi's stubs ask for a size its Python binding does not take: a memoryview of the array is all
+        bind: Any = self._buf
+        arrays: tuple[Any, Any] = (self.buffer, self.out)  # numpy's stubs do not say it exports a buffer
+        bind.set_arg(0, memoryview(arrays[0]))
+        bind.set_res(0, memoryview(arrays[1]))
 
     def __call__(self) -> FloatArray:
         self._eval()
