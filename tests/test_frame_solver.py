@@ -189,3 +189,38 @@ def test_the_spec_chooses_the_frame_solver(shared_data, tmp_path):
     bad.write_text(text + '\n[mko]\nsolver = "newton"\n')
     with pytest.raises(KneeoptError, match="ipopt"):
         load_problem(bad)
+
+
+def test_compiled_functions_equal_casadi_and_are_cached(tmp_path, monkeypatch, rng):
+    import casadi as ca
+
+    from kneeopt.nlp import compiled
+
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("KNEEOPT_CACHE", str(tmp_path))
+    x = ca.SX.sym("x", 3)
+    fn = ca.Function("small", [x], [ca.vertcat(ca.sin(x[0]) * x[1], ca.sumsqr(x), ca.exp(x[2]))])
+    fns, why = compiled.compiled_functions([fn], "test_small")
+    assert fns is not None and why == ""
+    lib = compiled.library_path([fn], "test_small")
+    assert lib.is_file() and lib.parent == tmp_path
+    v = rng.normal(size=3)
+    np.testing.assert_allclose(np.array(fns[0](v)), np.array(fn(v)), rtol=1e-15, atol=1e-15)
+    stamp = lib.stat().st_mtime_ns
+    again, _ = compiled.compiled_functions([fn], "test_small")
+    assert again is not None and lib.stat().st_mtime_ns == stamp  # from the cache, not compiled again
+
+
+def test_without_a_compiler_the_frame_solver_says_so_and_answers_the_same(tmp_path, monkeypatch):
+    monkeypatch.setenv("KNEEOPT_CACHE", str(tmp_path))  # an empty cache: the library must be compiled
+    monkeypatch.setenv("CC", str(tmp_path / "no_such_compiler"))
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 4, noise_mm=1.0, artefact=True, seed=4)
+    with pytest.warns(RuntimeWarning, match="no C compiler found"):
+        fallback = fit_trial(truth.leg, truth.knee, truth.calibration, trial, truth.marker_set,
+                             frame_solver="least_squares", compile=True)
+    plain = fit_trial(truth.leg, truth.knee, truth.calibration, trial, truth.marker_set, frame_solver="least_squares",
+                      compile=False)
+    assert fallback.solved.all()
+    np.testing.assert_array_equal(fallback.configurations, plain.configurations)

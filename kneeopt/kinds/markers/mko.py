@@ -15,6 +15,7 @@ differences of the configuration between consecutive frames, started from the pe
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -184,6 +185,9 @@ class FrameSolver:
                 self._lsq.use(fns[:-1])
                 self._report = Evaluator(fns[-1])
                 self.compiled = True
+            else:
+                warnings.warn(f"the frame solver's derivatives are evaluated by CasADi, not compiled: "
+                              f"{self.compile_failure}", RuntimeWarning, stacklevel=2)
         #: the model markers [m] (k, 3) of the last solve (in the order of the problem's marker terms)
         self.marker_positions: FloatArray = np.zeros((len(markers), 3))
         #: the last solve's answer in the chart centred on its ``q_start`` (nv,) [rad, m]
