@@ -41,7 +41,7 @@ from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
-from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtrs
+from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dsyevd, dtrtrs
 
 from ..errors import DataError
 from ..geometry.rotations import FloatArray
@@ -94,7 +94,7 @@ class LeastSquaresOptions:
     min_step: float = 1e-10
     max_step: float = 0.2
     max_projections: int = 20
-    restore_tol: float = 1e-6
+    restore_tol: float = 1e-2
     penalty: float = 1.0
     noise: float = 1e-11
 
@@ -339,7 +339,9 @@ def _solve_psd(A: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:
     if info == 0 and float(L.diagonal().min()) ** 2 > 1e-9 * float(A.diagonal().max()):
         out: FloatArray = dpotrs(L, b, lower=1)[0]
         return out, False
-    w, V = np.linalg.eigh(A)
+    w, V, info = dsyevd(A)
+    if info != 0:
+        w, V = np.linalg.eigh(A)
     return _pseudo_solve(w, V, b), bool(w.min() < -_tiny(w))
 
 
