@@ -194,6 +194,8 @@ class ConstrainedLeastSquares:
                 raise DataError(f"problem '{built.problem.name}': the residual's squares sum to {float(r0 @ r0):.9g}, "
                                 f"the objective is {f0:.9g}")
         self.use(self.functions)
+        #: directions (n, r) along which nothing changes, held fixed while they stay such (:meth:`step`)
+        self.still: FloatArray | None = None
         self._cuts = np.cumsum([1, n, m, m * n])
 
     def use(self, functions: list[ca.Function]) -> None:
@@ -228,32 +230,60 @@ class ConstrainedLeastSquares:
     # ------------------------------------------------------------------ the step
     def step(self, pt: _Point) -> tuple[FloatArray, FloatArray] | None:
         """The step ``dx`` (n,) and the new multipliers (m,), by the null-space method with the reduced Hessian
-        made positive semi-definite (see the module docstring); None when ``J`` (m, n) is rank-deficient."""
-        m = self.m
+        made positive semi-definite (see the module docstring); None when ``J`` (m, n) is rank-deficient.
+
+        Directions along which neither the objective nor the constraints change (found where the reduced
+        Hessian's eigenvalues say so, e.g. a ligament chain's spin about its own axis) are kept in
+        :attr:`still` and held as extra constraint rows ``still^T dx = 0`` while they stay such directions (the
+        objective's Hessian and the constraints' Jacobian vanish along them): the reduced Hessian is then
+        positive definite near the answer, and Cholesky's factor takes the place of the eigenvalues."""
+        S = self.still
+        if S is not None:
+            scale_H, scale_J = float(np.abs(pt.H).max()), float(np.abs(pt.J).max()) if self.m else 1.0
+            if (float(np.abs(pt.H @ S).max()) > 1e-9 * scale_H
+                    or (self.m and float(np.abs(pt.J @ S).max()) > 1e-9 * scale_J)):
+                self.still = S = None
+        if S is None:
+            out = self._null_space_step(pt, pt.J, pt.g)
+        else:
+            out = self._null_space_step(pt, np.vstack([pt.J, S.T]), np.concatenate([pt.g, np.zeros(S.shape[1])]))
+        if out is None:
+            return None
+        dx, lam, still = out
+        if still is not None and still.shape[1]:
+            self.still = still
+        return dx, lam[:self.m]
+
+    def _null_space_step(self, pt: _Point, C: FloatArray, c: FloatArray
+                         ) -> tuple[FloatArray, FloatArray, FloatArray | None] | None:
+        """The step for constraint rows ``C`` (k, n) with values ``c`` (k,): ``dx``, the multipliers (k,), and the
+        directions the eigenvalues found to change nothing (n, r) (None where Cholesky's factor was used)."""
+        n, k = self.n, len(c)
         H = pt.H
-        if not m:
-            u, negative = _solve_psd(H, pt.grad)
+        if not k:
+            u, negative, null = _solve_psd(H, pt.grad)
             if negative and self._gn is not None:
-                u, _ = _solve_psd(self.gauss_newton(pt), pt.grad)
-            return -u, np.zeros(0)
-        n = self.n
-        qr, tau, _, info = dgeqrf(pt.J.T.copy())  # J^T = Q [R; 0]
+                u, _, null = _solve_psd(self.gauss_newton(pt), pt.grad)
+                null = None
+            return -u, np.zeros(0), None if null is None else null
+        qr, tau, _, info = dgeqrf(C.T.copy())  # C^T = Q [R; 0]
         d = np.abs(qr.diagonal())
         if info != 0 or d.min() <= 1e-12 * max(float(d.max()), 1.0):
             return None
         full = np.zeros((n, n))
-        full[:, :m] = qr
+        full[:, :k] = qr
         Q = dorgqr(full, tau)[0]
-        Y, Z = Q[:, :m], Q[:, m:]
-        R1 = qr[:m]  # its upper triangle is R
-        dy = Y @ dtrtrs(R1, -pt.g, lower=0, trans=1)[0]
-        u, negative = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
+        Y, Z = Q[:, :k], Q[:, k:]
+        R1 = qr[:k]  # its upper triangle is R
+        dy = Y @ dtrtrs(R1, -c, lower=0, trans=1)[0]
+        u, negative, null = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
         if negative and self._gn is not None:
             H = self.gauss_newton(pt)
-            u, _ = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
+            u, _, null = _solve_psd(Z.T @ H @ Z, Z.T @ (pt.grad + H @ dy))
+            null = None
         dx = dy - Z @ u
         lam = dtrtrs(R1, -(Y.T @ (pt.grad + H @ dx)), lower=0)[0]
-        return dx, lam
+        return dx, lam, None if null is None else Z @ null
 
     # ------------------------------------------------------------------ solving
     def project(self, x: FloatArray, p: FloatArray, lam: FloatArray, point: _Point) -> tuple[FloatArray, _Point] | None:
@@ -331,18 +361,20 @@ def _flat(A: ca.SX) -> ca.SX:
     return ca.vec(ca.densify(A).T)
 
 
-def _solve_psd(A: FloatArray, b: FloatArray) -> tuple[FloatArray, bool]:
-    """``A^+ b`` for a symmetric ``A`` (k, k) made positive semi-definite, and whether ``A`` has a negative
-    eigenvalue: by Cholesky's factor where ``A`` is positive definite with no pivot below 1e-9 of its largest
-    diagonal entry (the exact Newton step), else by :func:`_pseudo_solve`."""
+def _solve_psd(A: FloatArray, b: FloatArray) -> tuple[FloatArray, bool, FloatArray | None]:
+    """``A^+ b`` for a symmetric ``A`` (k, k) made positive semi-definite, whether ``A`` has a negative
+    eigenvalue, and the eigenvectors (k, r) of its eigenvalues counted as zero: by Cholesky's factor where ``A``
+    is positive definite with no pivot below 1e-9 of its largest diagonal entry (the exact Newton step; no
+    eigenvectors: None), else by :func:`_pseudo_solve`."""
     L, info = dpotrf(A, lower=1, clean=0)
     if info == 0 and float(L.diagonal().min()) ** 2 > 1e-9 * float(A.diagonal().max()):
         out: FloatArray = dpotrs(L, b, lower=1)[0]
-        return out, False
+        return out, False, None
     w, V, info = dsyevd(A)
     if info != 0:
         w, V = np.linalg.eigh(A)
-    return _pseudo_solve(w, V, b), bool(w.min() < -_tiny(w))
+    negative = bool(w.min() < -_tiny(w))
+    return _pseudo_solve(w, V, b), negative, None if negative else V[:, np.abs(w) <= _tiny(w)]
 
 
 def _tiny(w: FloatArray) -> float:
