@@ -12,17 +12,19 @@ manifold, by Newton steps with the exact Hessian of the Lagrangian ``L = f + lam
   evaluated by CasADi, or compiled: :meth:`ConstrainedLeastSquares.use`, :mod:`kneeopt.nlp.compiled`);
 - the step solves the KKT system ``[H, J^T; J, 0] [dx; lambda] = [-grad f; -g]`` by the null-space method:
   ``J^T = [Y Z] [R; 0]`` (QR), the range step ``Y R^-T (-g)`` and the null-space step minimising the quadratic
-  model on the constraints' tangent space, by the eigenvalues of the reduced Hessian ``Z^T H Z``. Those near zero
-  (directions along which nothing changes, such as the spin of a ligament chain about its own axis) are left
-  out, so the step does not wander along them. Where the reduced Hessian has a negative eigenvalue (far from a
+  model on the constraints' tangent space, by Cholesky's factor of the reduced Hessian ``Z^T H Z`` where it is
+  well positive definite, else by its eigenvalues. Those near zero (directions along which nothing changes,
+  such as the spin of a ligament chain about its own axis) are left out, so the step does not wander along
+  them, and held as extra constraint rows afterwards while they stay such directions
+  (:meth:`ConstrainedLeastSquares.step`). Where the reduced Hessian has a negative eigenvalue (far from a
   minimum, where large residuals bend the objective), ``H`` is replaced by Gauss and Newton's
   ``2 J_r^T J_r + d2(lambda^T g)/dx2`` (when ``r`` is given), and any eigenvalue still negative shifts all of
   them up (Levenberg and Marquardt's damping), so the step is a descent direction;
 - a step longer than ``max_step`` is shortened; after the step, where the constraints are off by more than
   ``restore_tol``, minimum-norm Newton steps ``-J^+ g`` bring the point back onto them
   (:meth:`ConstrainedLeastSquares.project`), and a backtracking (Armijo) line search on the exact penalty
-  ``f + nu |g|_1`` (``nu`` above the multipliers and at least ``penalty``) takes the step or a fraction of it. Near the answer the full step is taken and the
-  convergence is quadratic.
+  ``f + nu |g|_1`` (``nu`` above the multipliers and at least ``penalty``) takes the step or a fraction of it.
+  Near the answer the full step is taken and the convergence is quadratic.
 
 It stops when the step is below ``step_tol`` (in the variables' units: rad, m) at a point whose constraints are
 below ``constraint_tol`` (their units, mm for closures); the last step is taken. A solve that does not get there
@@ -65,7 +67,7 @@ class LeastSquaresOptions:
     constraint_tol : float
         The largest constraint residual at convergence [constraints' units: mm for closures].
     armijo : float
-        Sufficient decrease of the objective, as a fraction of its directional derivative.
+        Sufficient decrease of the penalty, as a fraction of its directional derivative.
     min_step : float
         The smallest fraction of a step the line search tries before it fails.
     max_step : float
@@ -101,8 +103,8 @@ class LeastSquaresOptions:
 
 @dataclass(frozen=True)
 class LeastSquaresResult:
-    """One solve: 'solved' or why not, the iterations, the point ``x`` (n,), the multipliers (m,), the objective
-    and the largest constraint residual at ``x`` (as evaluated in the last iteration before the last step)."""
+    """One solve: 'solved' or why not, the iterations, the point ``x`` (n,), the multipliers (m,) and the
+    objective (as evaluated in the last iteration, before its step)."""
 
     status: str
     iterations: int
