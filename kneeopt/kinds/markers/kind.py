@@ -1,8 +1,8 @@
 """Problem kind 'markers': a leg with a kneeopt knee fitted to a skin-marker trial (MKO per frame).
 
 Stages, one function each, composed by :func:`run_markers`: :func:`read_trials`, :func:`load_knee`,
-:func:`~.calibrate.calibrate` (the static trial), :func:`build_leg`, :func:`~.mko.fit_trial` (IPOPT per
-frame through the NLP layer) and :func:`knee_motion` (the knee's anatomical angles and translations).
+:func:`~.calibrate.calibrate` (the static trial), :func:`build_leg`, :func:`~.mko.fit_trial` (each
+frame through the NLP layer, by its frame solver) and :func:`knee_motion` (the knee's anatomical angles and translations).
 The typed :class:`MarkersResult` is written by :func:`write_markers`; its figures are drawn by
 :mod:`kneeopt.viz.markers_figures`. The file format is in :mod:`.spec`.
 """

@@ -2,10 +2,13 @@
 
 Per frame, the leg's configuration minimises the weighted marker residuals
 (:class:`~kneeopt.nlp.markers.MarkerTerm`) under the knee mechanism's closures (hard constraints),
-solved by IPOPT with exact derivatives. One NLP is built for the trial and re-solved with each
-frame's markers as new data (:meth:`~kneeopt.nlp.problem.BuiltNLP.set_data`), warm-started from the
-previous frame's solution. A frame in which a segment holds fewer markers than the marker set asks
-for is reported and left unsolved, never guessed.
+with exact derivatives, by the constrained least-squares solver made for this shape
+(:class:`~kneeopt.nlp.lsq.ConstrainedLeastSquares`, the default) or by IPOPT, the reference
+(:class:`FrameSolver`). One NLP is built for the trial and re-solved with each frame's markers as new
+data, in the chart centred on the previous frame's answer and started at that frame's own step again
+(constant velocity) where the frames follow each other. A frame in which a segment holds fewer markers than
+the marker set asks for is reported and left unsolved, never guessed; a frame the solver does not solve is
+reported with the solver's reason and does not start the next one.
 
 The whole-trial option (:func:`fit_whole_trial`) solves one NLP over the frames (or over windows of frames)
 with the same marker term and closures and a :class:`~kneeopt.nlp.markers.SmoothnessTerm` on the second
