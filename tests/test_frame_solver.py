@@ -224,3 +224,25 @@ def test_without_a_compiler_the_frame_solver_says_so_and_answers_the_same(tmp_pa
                       compile=False)
     assert fallback.solved.all()
     np.testing.assert_array_equal(fallback.configurations, plain.configurations)
+
+
+def test_an_open_closure_is_never_passed_on_as_solved(rng):
+    from kneeopt.kinds.markers.mko import CLOSURE_TOL_MM
+    from kneeopt.nlp.lsq import LeastSquaresOptions
+
+    truth = synthetic_leg(SPHERICAL.read_text(), "true_knee")
+    _, trial = synthetic_trial(truth, 1, noise_mm=1.0, artefact=False, seed=5)
+    labels = list(trial.labels)
+    q0 = initial_configuration(truth.leg, truth.knee, truth.calibration, trial.positions[0], labels)
+    built = build_nlp(Problem(truth.leg, [Sample(q0)], [], [MarkerTerm(labels, trial.positions)], closures=True))
+    solver = FrameSolver(built, "least_squares")
+    status, _, _, closure = solver.solve(q0)
+    assert status == "solved" and closure < 1e-9
+    # a solver told to stop at once, from a start off the closures: its 'solved' is not believed
+    solver._lsq.options = LeastSquaresOptions(step_tol=1e3, restore_tol=1e9)
+    q_off = q0.copy()
+    js = truth.leg.pinocchio.joints["knee"]  # the spherical pair: turning it opens the ligaments' closures
+    turned = q_off[js.idx_q:js.idx_q + 4] + np.array([0.2, 0.0, 0.0, 0.0])
+    q_off[js.idx_q:js.idx_q + 4] = turned / np.linalg.norm(turned)
+    status, _, _, closure = solver.solve(q_off)
+    assert closure > CLOSURE_TOL_MM and status.startswith("closure residual")

@@ -26,8 +26,10 @@ manifold, by Newton steps with the exact Hessian of the Lagrangian ``L = f + lam
   ``f + nu |g|_1`` (``nu`` above the multipliers and at least ``penalty``) takes the step or a fraction of it.
   Near the answer the full step is taken and the convergence is quadratic.
 
-It stops when the step is below ``step_tol`` (in the variables' units: rad, m) at a point whose constraints are
-below ``constraint_tol`` (their units, mm for closures); the last step is taken. A solve that does not get there
+It stops when the step is below ``step_tol`` (in the variables' units: rad, m); the last step is taken, and with
+it the constraints' residual left at that point (its range part solves ``g + J dx = 0``: what remains is of the
+order of the step's square). Points are brought back onto the constraints to ``constraint_tol`` (their units,
+mm for closures) where they are off by more than ``restore_tol``. A solve that does not get there
 says why in its status (:data:`FAILURES`), never 'solved'.
 
 The problem must have equality constraints only and no bound that is active at the answer (the tangent
@@ -65,7 +67,8 @@ class LeastSquaresOptions:
     step_tol : float
         The largest entry of the last step [variables' units: rad, m] at convergence.
     constraint_tol : float
-        The largest constraint residual at convergence [constraints' units: mm for closures].
+        The constraint residual [constraints' units: mm for closures] that bringing a point back onto them
+        reaches (:meth:`ConstrainedLeastSquares.project`).
     armijo : float
         Sufficient decrease of the penalty, as a fraction of its directional derivative.
     min_step : float
@@ -331,7 +334,10 @@ class ConstrainedLeastSquares:
                 return LeastSquaresResult("rank-deficient constraint Jacobian", it, x, lam, f)
             dx, lam_new = st
             big = float(np.abs(dx).max())
-            if big <= o.step_tol and (not self.m or float(np.abs(point.g).max()) <= o.constraint_tol):
+            # the step's range part solves g + J dx = 0, so after a step this small the constraints are off by its
+            # square times their curvature: what is left of them here is taken away with it (the caller's
+            # read-back measures them at the answer)
+            if big <= o.step_tol and (not self.m or float(np.abs(point.g).max()) <= o.restore_tol):
                 x = x + dx
                 ok = bool(np.all(x >= self.lbx) and np.all(x <= self.ubx))
                 return LeastSquaresResult("solved" if ok else "outside the variable bounds", it, x, lam_new, f)

@@ -127,6 +127,9 @@ def marker_residual(built: BuiltNLP) -> Any:
     return ca.repmat(w.T, 3, 1).reshape((-1, 1)) * errors
 
 
+#: a frame whose answer leaves a closure open by more than this [mm] is not solved, whatever its solver says
+CLOSURE_TOL_MM = 1e-6
+
 #: the least-squares frame solver compiles its derivatives (once per leg, some 20 s) for trials this long
 COMPILE_FRAMES = 5000
 
@@ -235,6 +238,8 @@ class FrameSolver:
         self.marker_positions = out[nq + m:].reshape(k, 3)
         self.step = x
         viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if m else 0.0
+        if status == "solved" and not viol <= CLOSURE_TOL_MM:  # never an open loop passed on as solved
+            status = f"closure residual {viol:.3g} mm at the answer (more than {CLOSURE_TOL_MM:g} mm)"
         for sl in self._quaternions:
             q[sl] /= np.linalg.norm(q[sl])
         return status, iterations, q, viol
