@@ -1,10 +1,10 @@
 """Problem kind 'markers': a leg with a kneeopt knee fitted to a skin-marker trial (MKO per frame).
 
 Stages, one function each, composed by :func:`run_markers`: :func:`read_trials`, :func:`load_knee`,
-:func:`~.calibrate.calibrate` (the static trial), :func:`build_leg`, :func:`~.mko.fit_trial` (IPOPT per
-frame through the NLP layer) and :func:`knee_motion` (the knee's anatomical angles and translations).
-Before the work and after the fit, :mod:`.checks` refuses what no body or trial can be (frames past the
-trial's end, a unit that makes a thigh 390 m long, a marker RMS of metres).
+:func:`~.calibrate.calibrate` (the static trial), :func:`build_leg`, :func:`~.mko.fit_trial` (each
+frame through the NLP layer, by its frame solver) and :func:`knee_motion` (the knee's anatomical angles and
+translations). Before the work and after the fit, :mod:`.checks` refuses what no body or trial can be (frames past
+the trial's end, a unit that makes a thigh 390 m long, a marker RMS of metres).
 The typed :class:`MarkersResult` is written by :func:`write_markers`; its figures are drawn by
 :mod:`kneeopt.viz.markers_figures`. The file format is in :mod:`.spec`.
 """
@@ -176,9 +176,9 @@ def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None
     with solver_options_of(spec.source):
         if spec.method == "whole_trial":
             fit = fit_whole_trial(leg, knee, cal, trial, spec.marker_set, spec.smoothness, spec.window, frames,
-                                  spec.solver, progress)
+                                  spec.solver, progress, spec.frame_solver)
         else:
-            fit = fit_trial(leg, knee, cal, trial, spec.marker_set, frames, spec.solver, progress)
+            fit = fit_trial(leg, knee, cal, trial, spec.marker_set, frames, spec.solver, progress, spec.frame_solver)
     t = trial.time_s[frames]
     motion = knee_motion(leg, fit, t)
     check_fit(trial, fit.labels, fit.marker_mm, fit.solved, None if motion is None else motion.grood_suntay()[:, 3:])
@@ -291,7 +291,8 @@ def result_json(res: MarkersResult) -> dict[str, Any]:
         "closure_residual_max_mm": float(np.nanmax(fit.closure_mm[ok])) if ok.any() else None,
         "marker_rms_mm": rms_all,
         "marker_rms_per_marker_mm": per_marker_rms(fit),
-        "ipopt_iterations_mean": float(fit.iterations[ok].mean()) if ok.any() else None,
+        "frame_solver": res.spec.frame_solver,
+        "iterations_mean": float(fit.iterations[ok].mean()) if ok.any() else None,
         "solve_time_per_frame_s": float(fit.solve_time_s[ok].mean()) if ok.any() else None,
         "frames_per_second": float(ok.sum() / fit.solve_time_s[ok].sum()) if ok.any() else None,
         "build_time_s": fit.build_time_s,
@@ -353,7 +354,8 @@ def summary_lines(res: MarkersResult) -> list[str]:
              f"frames: {fr['solved']} solved of {fr['fitted']} fitted, {fr['skipped']} skipped (too few markers)"]
     if j["closure_residual_max_mm"] is not None:
         lines.append(f"closure residual: max {j['closure_residual_max_mm']:.3g} mm")
-        lines.append(f"marker RMS: {j['marker_rms_mm']:.2f} mm; IPOPT {j['ipopt_iterations_mean']:.1f} iterations, "
+        lines.append(f"marker RMS: {j['marker_rms_mm']:.2f} mm; {j['frame_solver']}: {j['iterations_mean']:.1f} "
+                     "iterations, "
                      f"{j['solve_time_per_frame_s'] * 1e3:.1f} ms a frame ({j['frames_per_second']:.0f} frames/s)")
     if fit_info := res.fit.whole_trial:
         nlps = fit_info["nlps"]

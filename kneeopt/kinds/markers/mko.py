@@ -2,10 +2,13 @@
 
 Per frame, the leg's configuration minimises the weighted marker residuals
 (:class:`~kneeopt.nlp.markers.MarkerTerm`) under the knee mechanism's closures (hard constraints),
-solved by IPOPT with exact derivatives. One NLP is built for the trial and re-solved with each
-frame's markers as new data (:meth:`~kneeopt.nlp.problem.BuiltNLP.set_data`), warm-started from the
-previous frame's solution. A frame in which a segment holds fewer markers than the marker set asks
-for is reported and left unsolved, never guessed.
+with exact derivatives, by the constrained least-squares solver made for this shape
+(:class:`~kneeopt.nlp.lsq.ConstrainedLeastSquares`, the default) or by IPOPT, the reference
+(:class:`FrameSolver`). One NLP is built for the trial and re-solved with each frame's markers as new
+data, in the chart centred on the previous frame's answer and started at that frame's own step again
+(constant velocity) where the frames follow each other. A frame in which a segment holds fewer markers than
+the marker set asks for is reported and left unsolved, never guessed; a frame the solver does not solve is
+reported with the solver's reason and does not start the next one.
 
 The whole-trial option (:func:`fit_whole_trial`) solves one NLP over the frames (or over windows of frames)
 with the same marker term and closures and a :class:`~kneeopt.nlp.markers.SmoothnessTerm` on the second
@@ -15,24 +18,29 @@ differences of the configuration between consecutive frames, started from the pe
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from ...errors import DataError
+from ...errors import DataError, UnknownNameError
 from ...geometry.rotations import FloatArray
 from ...geometry.transforms import horn_absolute_orientation
 from ...io.markers import MarkerTrial, SegmentShortage
 from ...leg.build import knee_anatomy
 from ...model.mechanism import Mechanism
 from ...nlp import BuiltNLP, MarkerTerm, Problem, Sample, SmoothnessTerm, SolverOptions, build_nlp, solve_nlp
+from ...nlp.compiled import compiled_functions
+from ...nlp.lsq import ConstrainedLeastSquares, Evaluator, LeastSquaresOptions
+from ...nlp.markers import marker_data
 from ...nlp.problem import IPOPT_SOLVED
 from ...units import MM
 from .calibrate import Calibration
 from .markerset import MarkerSet
-from .spec import DEFAULT_SOLVER
+from .spec import DEFAULT_FRAME_SOLVER, DEFAULT_SOLVER, FRAME_SOLVERS
 
 
 def segment_pose(lab: FloatArray, local: FloatArray) -> FloatArray | None:
@@ -103,44 +111,138 @@ def initial_configuration(leg: Mechanism, knee: Mechanism, cal: Calibration, pos
     return q
 
 
-class FrameSolver:
-    """A built one-sample NLP re-solved frame after frame: the NLP layer's IPOPT (:meth:`BuiltNLP.solver`, created
-    once), the configuration from the twin's chart and the closure residual from the constraints, with none of
-    the reports :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data`` (they cost as much as IPOPT
-    here). The first frame is also solved by :func:`~kneeopt.nlp.solve_nlp`, and the two must agree
-    (``tests/test_markers_mko.py``)."""
+def marker_residual(built: BuiltNLP) -> Any:
+    """The residual (3 k,) of a built NLP whose one term is a :class:`~kneeopt.nlp.markers.MarkerTerm`, as a
+    CasADi expression of its variables and data: the weights times the errors it reports (zero where a marker is
+    missing, as its weight), whose squares sum to the objective. None for any other problem."""
+    import casadi as ca
 
-    def __init__(self, built: BuiltNLP):
+    terms = built.problem.terms
+    if len(terms) != 1 or not isinstance(terms[0], MarkerTerm):
+        return None
+    name = terms[0].name
+    sl, _ = built._slice(f"{name}.weights")
+    w = built.p[sl.start:sl.stop]
+    errors = built.term_errors[f"{name}.position"][0]
+    return ca.repmat(w.T, 3, 1).reshape((-1, 1)) * errors
+
+
+#: a frame whose answer leaves a closure open by more than this [mm] is not solved, whatever its solver says
+CLOSURE_TOL_MM = 1e-6
+
+#: the least-squares frame solver compiles its derivatives (once per leg, some 20 s) for trials this long
+COMPILE_FRAMES = 5000
+
+
+class FrameSolver:
+    """A built one-sample NLP re-solved frame after frame, by IPOPT (``method='ipopt'``: the NLP layer's
+    :meth:`BuiltNLP.solver`, created once) or by the constrained least-squares solver made for this shape
+    (``method='least_squares'``: :class:`~kneeopt.nlp.lsq.ConstrainedLeastSquares`, the same objective,
+    constraints and data, its multipliers carried from frame to frame). Either way the configuration comes from
+    the twin's chart, the closure residual from the constraints and the model markers from the twin, in one
+    evaluation, with none of the reports :func:`~kneeopt.nlp.solve_nlp` computes anew after every ``set_data``
+    (they cost as much as IPOPT here). The solver keeps its own copy of the NLP's data (:attr:`p`, changed by
+    :meth:`set_data`), so a frame costs no more than the solve. The first frame is also solved by
+    :func:`~kneeopt.nlp.solve_nlp`, and the two must agree (``tests/test_markers_mko.py``); the two methods must
+    agree (``tests/test_frame_solver.py``).
+
+    Parameters
+    ----------
+    built : BuiltNLP
+        One free sample, no other variable; its current data are the first frame's.
+    method : {'ipopt', 'least_squares'}
+    compile : bool
+        Least squares: evaluate its derivatives and the read-back compiled to C (:mod:`kneeopt.nlp.compiled`,
+        cached); where that cannot be done, CasADi's evaluation, and :attr:`compile_failure` says why.
+    """
+
+    def __init__(self, built: BuiltNLP, method: str = "ipopt", compile: bool = False):
         import casadi as ca
 
         twin = built.twin
         if built.n_variables != twin.nv or len(built.problem.samples) != 1:
             raise DataError("FrameSolver takes one free sample and no other variable")
+        if method not in FRAME_SOLVERS:
+            raise UnknownNameError("frame solver", method, list(FRAME_SOLVERS))
         self.built = built
-        self._ipopt = built.solver()
-        self._g = ca.Function("g", [built.x, built.p], [built.g])
-        self._chart = twin.configuration_function()
+        self.method = method
+        self.p: FloatArray = built.p_values.copy()
+        self._slices = {name: built._slice(name)[0] for name in built.data_names}
+        self._q0 = self._slices["s0.q0"]
+        self._ipopt = built.solver() if method == "ipopt" else None
+        self._lsq = (ConstrainedLeastSquares(built, marker_residual(built),
+                                             LeastSquaresOptions(max_iter=built.problem.options.max_iter))
+                     if method == "least_squares" else None)
+        self._multipliers: FloatArray | None = None
+        markers = [m for t in built.problem.terms if isinstance(t, MarkerTerm) for m in t.markers]
+        q = twin.chart(built.p[self._q0.start:self._q0.stop], built.x)
+        placements = twin.placements(q, ca.DM(twin.theta0()))
+        out = ca.vertcat(q, built.g, *[placements[m].p for m in markers])
+        self._report = Evaluator(ca.Function("report", [ca.vertcat(built.x, built.p)], [out]))
+        self._sizes = (twin.nq, built.n_constraints, len(markers))
         self._quaternions = [slice(j.idx_q, j.idx_q + 4) if j.type == "spherical" else slice(j.idx_q + 3, j.idx_q + 7)
                              for j in twin.joints.values() if j.type in ("spherical", "floating")]
+        self.compiled = False
+        self.compile_failure = ""
+        if compile and self._lsq is not None:
+            fns, self.compile_failure = compiled_functions(
+                [*self._lsq.functions, self._report.function], f"frame_{built.problem.name}")
+            if fns is not None:
+                self._lsq.use(fns[:-1])
+                self._report = Evaluator(fns[-1])
+                self.compiled = True
+            else:
+                warnings.warn(f"the frame solver's derivatives are evaluated by CasADi, not compiled: "
+                              f"{self.compile_failure}", RuntimeWarning, stacklevel=2)
+        #: the model markers [m] (k, 3) of the last solve (in the order of the problem's marker terms)
+        self.marker_positions: FloatArray = np.zeros((len(markers), 3))
+        #: the last solve's answer in the chart centred on its ``q_start`` (nv,) [rad, m]
+        self.step: FloatArray = np.zeros(built.n_variables)
 
-    def solve(self, q_start: FloatArray) -> tuple[str, int, FloatArray, float]:
-        """IPOPT from configuration ``q_start`` (the chart centred on it: ``BuiltNLP.set_initial``) with the NLP's
-        current data: status ('solved' or IPOPT's failure in words), iterations, the configuration (nq,) and the
-        largest closure residual [mm]."""
+    def set_data(self, values: Mapping[str, npt.ArrayLike]) -> None:
+        """New data (``BuiltNLP.set_data``'s names and shapes, e.g. ``MarkerTerm.frame_data``) for the next solves,
+        unchecked: they come from the marker term's own reader (finite, NaN replaced)."""
+        for name, v in values.items():
+            self.p[self._slices[name]] = np.asarray(v, dtype=float).reshape(-1)
+
+    def _run(self, x0: FloatArray) -> tuple[str, int, FloatArray]:
+        """The chosen solver from ``x0`` (nv,) in the chart with the current data: status, iterations, x."""
         b = self.built
-        b.set_initial({"s0": q_start})
-        x0, q0 = b.x0, b.data("s0.q0")
-        out = self._ipopt(x0=x0, p=b.p_values, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
+        if self._lsq is not None:
+            res = self._lsq.solve(x0, self.p, self._multipliers)
+            if res.status == "solved":
+                self._multipliers = res.multipliers
+            return res.status, res.iterations, res.x
+        assert self._ipopt is not None
+        out = self._ipopt(x0=x0, p=self.p, lbx=b.lbx, ubx=b.ubx, lbg=b.lbg, ubg=b.ubg)
         stats = self._ipopt.stats()
         rs = str(stats.get("return_status", "unknown"))
         status = "solved" if rs in IPOPT_SOLVED else rs.replace("_", " ").lower()
-        x: FloatArray = np.array(out["x"], dtype=float).reshape(-1)
-        g = np.array(self._g(x, b.p_values), dtype=float).reshape(-1)
-        viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if g.size else 0.0
-        q: FloatArray = np.array(self._chart(q0, x), dtype=float).reshape(-1)
+        return status, int(stats.get("iter_count", -1)), np.array(out["x"], dtype=float).reshape(-1)
+
+    def solve(self, q_start: FloatArray, x_start: FloatArray | None = None) -> tuple[str, int, FloatArray, float]:
+        """Solve from configuration ``q_start`` (nq,) (the chart centred on it, as ``BuiltNLP.set_initial``) with
+        the current data: status ('solved' or the solver's failure in words), iterations, the configuration
+        (nq,) and the largest closure residual [mm]; the model markers in :attr:`marker_positions`, the answer's
+        tangent coordinates in :attr:`step`. ``x_start`` (nv,): the start in that chart (default: its origin)."""
+        b = self.built
+        self.p[self._q0] = q_start
+        status, iterations, x = self._run(np.zeros(b.n_variables) if x_start is None else x_start)
+        nx = b.n_variables
+        self._report.buffer[:nx] = x
+        self._report.buffer[nx:] = self.p
+        out = self._report()
+        nq, m, k = self._sizes
+        q: FloatArray = out[:nq]
+        g = out[nq:nq + m]
+        self.marker_positions = out[nq + m:].reshape(k, 3)
+        self.step = x
+        viol = float(np.max(np.maximum(b.lbg - g, 0) + np.maximum(g - b.ubg, 0))) if m else 0.0
+        if status == "solved" and not viol <= CLOSURE_TOL_MM:  # never an open loop passed on as solved
+            status = f"closure residual {viol:.3g} mm at the answer (more than {CLOSURE_TOL_MM:g} mm)"
         for sl in self._quaternions:
             q[sl] /= np.linalg.norm(q[sl])
-        return status, int(stats.get("iter_count", -1)), q, viol
+        return status, iterations, q, viol
 
 
 @dataclass
@@ -190,13 +292,21 @@ class TrialFit:
 
 def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTrial, ms: MarkerSet,
               frames: np.ndarray | None = None, options: SolverOptions | None = None,
-              progress: Callable[[int, int], object] | None = None) -> TrialFit:
+              progress: Callable[[int, int], object] | None = None,
+              frame_solver: str = DEFAULT_FRAME_SOLVER, compile: bool | None = None) -> TrialFit:
     """Fit the leg to every frame (see the module docstring).
 
     Parameters
     ----------
     frames : (n,) int array, optional
         0-based frames to fit, in order (default: all).
+    options : SolverOptions, optional
+        IPOPT's settings (the least-squares solver takes their ``max_iter``).
+    frame_solver : {'ipopt', 'least_squares'}
+        Which solver fits each frame (:class:`FrameSolver`).
+    compile : bool, optional
+        Least squares: its derivatives compiled to C (:class:`FrameSolver`); default: when the trial has
+        :data:`COMPILE_FRAMES` frames to fit or more.
     progress : callable, optional
         ``progress(done, total)`` after each frame.
     """
@@ -232,27 +342,30 @@ def fit_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTr
     opts = options or DEFAULT_SOLVER
     problem = Problem(leg, [Sample(q0)], [], [term], closures=True, options=opts, name="markers")
     built = build_nlp(problem)
-    frame_solver = FrameSolver(built)
+    if compile is None:  # compiling takes some 20 s once per leg: worth it for long trials, or when done already
+        compile = frame_solver == "least_squares" and len(todo) >= COMPILE_FRAMES
+    solver = FrameSolver(built, frame_solver, compile)
+    data = marker_data(P, np.broadcast_to(weights, P.shape[:2]))  # every frame at once: NaN replaced
     q_start = q0
-    from ...kinematics.state import Kinematics
-
-    kin = Kinematics(leg)
+    # the chart is centred on the last answer; where that is the frame before and its own chart was centred
+    # on the frame before it, the solve starts at that frame's step again (constant velocity), else at the centre
+    velocity: FloatArray | None = None
+    last = -2
     for i, f in enumerate(frames):
         if f in skipped:
             if progress:
                 progress(i + 1, n)
             continue
-        built.set_data(term.frame_data(P[f:f + 1], W0))
+        x_start = velocity if last == f - 1 else None
+        solver.set_data({f"{term.name}.{key}": v[f:f + 1] for key, v in data.items()})
         t0 = time.perf_counter()
-        status[i], iters[i], q, closure[i] = frame_solver.solve(q_start)
+        status[i], iters[i], q, closure[i] = solver.solve(q_start, x_start)
         times[i] = time.perf_counter() - t0
         if status[i] == "solved":
-            q_start = q  # the next frame starts here, its chart centred here
+            velocity = solver.step.copy() if last == f - 1 else None
+            q_start, last = q, int(f)  # the next frame's chart is centred here
         Q[i] = q
-        kin.update(q, jacobians=False)
-        model = np.array([kin.position(m) for m in labels])
-        d = np.linalg.norm(model - P[f], axis=1) / MM
-        marker_mm[i] = d  # NaN where the marker is missing
+        marker_mm[i] = np.linalg.norm(solver.marker_positions - P[f], axis=1) / MM  # NaN where the marker is missing
         if progress:
             progress(i + 1, n)
     return TrialFit(frames, status, Q, closure, marker_mm, iters, times, short, labels, built.build_time_s)
@@ -284,7 +397,8 @@ def _runs(idx: list[int]) -> list[list[int]]:
 def fit_whole_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: MarkerTrial, ms: MarkerSet,
                     smoothness: float, window: int = 0, frames: np.ndarray | None = None,
                     options: SolverOptions | None = None,
-                    progress: Callable[[int, int], object] | None = None) -> TrialFit:
+                    progress: Callable[[int, int], object] | None = None,
+                    frame_solver: str = DEFAULT_FRAME_SOLVER) -> TrialFit:
     """MKO of a whole trial as one NLP (or one NLP per window of ``window`` fitted frames; 0: one NLP).
 
     Every frame the per-frame fit (:func:`fit_trial`, its start) solves becomes a sample of the NLP; frames it
@@ -293,9 +407,10 @@ def fit_whole_trial(leg: Mechanism, knee: Mechanism, cal: Calibration, trial: Ma
     :class:`~kneeopt.nlp.markers.SmoothnessTerm` of weight ``smoothness`` (per deg or mm of second difference
     between consecutive fitted frames); the knee's closures are hard constraints at every frame. Windows do not
     overlap: the second differences across a window's edge are not in either NLP. The closure residual is
-    reported per frame (the largest of the frame's constraint rows, mm).
+    reported per frame (the largest of the frame's constraint rows, mm). ``frame_solver`` is the per-frame
+    fit's (:func:`fit_trial`); the whole-trial NLP is IPOPT's.
     """
-    per_frame = fit_trial(leg, knee, cal, trial, ms, frames, options, progress=None)
+    per_frame = fit_trial(leg, knee, cal, trial, ms, frames, options, progress=None, frame_solver=frame_solver)
     labels = per_frame.labels
     weights = np.array([m.weight for m in ms.markers if m.name in trial.labels])
     P = trial.subset(labels).positions[per_frame.frames]
