@@ -108,6 +108,11 @@ MARKER_REACH_MARGIN_M = 0.15
 CLUSTER_RATIO = (0.5, 2.0)
 #: pairs of markers closer than this on the leg [m] do not enter the ratio (soft tissue moves them by as much)
 CLUSTER_PAIR_MIN_M = 0.05
+#: the ratio, in one frame, of two markers' distance to their distance on the calibrated leg beyond which that
+#: frame is a damaged sample: skin moves a cluster's markers by tens of percent, a mislabelled marker can sit on its
+#: neighbour (the JAM walk's frames 1-5 put L.SH2 5.5 mm from L.SH3, 0.07 of their 77.7 mm), but no frame of a real
+#: capture puts a pair 5 times as far apart, or 50 times as close, as its segment holds them
+GLITCH_RATIO = (0.02, 5.0)
 
 
 def mm_text(value_m: float) -> str:
@@ -203,6 +208,6 @@ def check_ratio(source: str, what: str, ratio: float, declared: str, bounds: tup
     raise ImplausibleError(line + (f": is the file in {units[0]} rather than {declared}?" if units else ""))
 
 
-__all__ = ["CLUSTER_PAIR_MIN_M", "CLUSTER_RATIO", "ImplausibleError", "MARKER_REACH_MARGIN_M", "PlausibleRange", "RANGES", "UNIT_PREFERENCE", "UNIT_SCALE",
+__all__ = ["CLUSTER_PAIR_MIN_M", "CLUSTER_RATIO", "GLITCH_RATIO", "ImplausibleError", "MARKER_REACH_MARGIN_M", "PlausibleRange", "RANGES", "UNIT_PREFERENCE", "UNIT_SCALE",
            "canonical_unit", "check_length", "check_ratio", "implausible_length", "likely_units", "mm_text", "ratio_text",
            "unit_for_range"]

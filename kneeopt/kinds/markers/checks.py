@@ -22,6 +22,7 @@ from ...geometry.rotations import FloatArray
 from ...io.markers import MarkerTrial
 from ...plausible import (
     CLUSTER_PAIR_MIN_M,
+    GLITCH_RATIO,
     MARKER_REACH_MARGIN_M,
     RANGES,
     ImplausibleError,
@@ -29,6 +30,7 @@ from ...plausible import (
     check_length,
     check_ratio,
     mm_text,
+    ratio_text,
 )
 from .markerset import MarkerSet
 
@@ -174,6 +176,33 @@ def check_cluster_scale(trial: MarkerTrial, markers: Mapping[str, tuple[str, Flo
                         against=f"on the leg calibrated on {static.source} (median over pairs and frames)")
 
 
+def check_frame_glitches(trial: MarkerTrial, markers: Mapping[str, tuple[str, FloatArray]],
+                         frames: Sequence[int] | npt.NDArray[np.int_], links: Sequence[str]) -> None:
+    """Refuse a fitted frame in which two markers of a segment are farther apart or closer than on the calibrated
+    leg by more than :data:`~kneeopt.plausible.GLITCH_RATIO`: a damaged sample (a marker of that frame written in
+    another unit), named by its frame and markers. Pairs closer than :data:`~kneeopt.plausible.CLUSTER_PAIR_MIN_M`
+    on the leg do not count."""
+    idx = np.asarray(frames, dtype=np.intp)
+    lo, hi = GLITCH_RATIO
+    for link in links:
+        names = [m for m, (ln, _) in markers.items() if ln == link and m in trial.labels]
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                d_leg = float(np.linalg.norm(markers[a][1] - markers[b][1]))
+                if d_leg < CLUSTER_PAIR_MIN_M:
+                    continue
+                d = np.linalg.norm(trial.positions[idx, trial.index(a)] - trial.positions[idx, trial.index(b)], axis=1)
+                with np.errstate(invalid="ignore"):
+                    bad = np.flatnonzero(np.isfinite(d) & ((d < lo * d_leg) | (d > hi * d_leg)))
+                if len(bad):
+                    k = int(bad[0])
+                    raise ImplausibleError(
+                        f"{trial.source}: frame {int(idx[k]) + trial.first_frame}: markers '{a}' and '{b}' ({link}) "
+                        f"are {mm_text(float(d[k]))} mm apart, {ratio_text(float(d[k]) / d_leg)} times their "
+                        f"{mm_text(d_leg)} mm on the calibrated leg (no frame of a capture gives less than {lo:g} or "
+                        f"more than {hi:g}); {len(bad)} frame(s) so: a damaged sample, or a marker in another unit")
+
+
 def check_fit(trial: MarkerTrial, labels: Sequence[str], marker_mm: FloatArray, solved: FloatArray,
               translations_m: FloatArray | None) -> None:
     """Refuse a fit no leg gives: a marker RMS over all solved frames, or one marker's RMS, beyond
@@ -210,5 +239,5 @@ def _check_after_fit(trial: MarkerTrial, what: str, value_m: float, rng: Plausib
                                "unit, or a knee the markers do not fit")
 
 
-__all__ = ["check_cluster_scale", "check_fit", "check_knee_translation", "check_marker_reach", "check_not_all_short",
+__all__ = ["check_cluster_scale", "check_fit", "check_frame_glitches", "check_knee_translation", "check_marker_reach", "check_not_all_short",
            "check_segment_sizes", "check_trial_span", "frame_range", "frame_span_m", "require_frames"]

@@ -31,6 +31,7 @@ from ..settings import solver_options_of
 from .calibrate import Calibration, calibrate
 from .checks import (
     check_cluster_scale,
+    check_frame_glitches,
     check_fit,
     check_not_all_short,
     check_trial_span,
@@ -173,6 +174,7 @@ def run_markers(spec: MarkersSpec, progress: Callable[[int, int], object] | None
     text, leg = build_leg(knee_text, knee, cal, spec.name)
     if trial is not static:
         check_cluster_scale(trial, cal.geometry.markers, static, cal.geometry.links)
+    check_frame_glitches(trial, cal.geometry.markers, frames, cal.geometry.links)
     with solver_options_of(spec.source):
         if spec.method == "whole_trial":
             fit = fit_whole_trial(leg, knee, cal, trial, spec.marker_set, spec.smoothness, spec.window, frames,
