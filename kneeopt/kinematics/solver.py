@@ -21,8 +21,8 @@ Every solution reports its largest closure residual [m].
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Literal, NamedTuple, TypeAlias, cast, overload
+from dataclasses import replace
+from typing import Literal, TypeAlias, cast, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -33,9 +33,13 @@ from ..geometry import Anatomy
 from ..geometry.rotations import FloatArray
 from ..model.mechanism import Mechanism
 from ..units import DEG, MM, display_unit, to_display
+from .circle import TURN, is_circle, unwrapped, wrap
 from .closures import check_contact_sides, closure_terms
-from .drivers import Driver, FlexionDriver, make_driver
+from .drivers import Driver, FlexionDriver, JointDriver, make_driver
+from .limits import JointLimits
+from .results import BranchEnd, BranchInterval, Fold, Halt, PathResult, PoseSolution, WalkEnd
 from .state import BatchKinematics, Kinematics
+from .tracking import BranchWalk, plan
 
 IntArray: TypeAlias = npt.NDArray[np.int_]
 BoolArray: TypeAlias = npt.NDArray[np.bool_]
@@ -46,110 +50,11 @@ NewtonResult: TypeAlias = tuple[FloatArray, IntArray, BoolArray, FloatArray]
 #: the last poses of a branch, (driver value [SI], q), oldest first
 History: TypeAlias = list[tuple[float, FloatArray]]
 
+__all__ = ["MAX_STEP_TRIALS", "BranchEnd", "BranchInterval", "ClosedLoopSolver", "Fold", "PathResult", "PoseSolution"]
+
 #: Newton runs one continuation step (:meth:`ClosedLoopSolver._advance`) may spend, its step halvings
 #: included, before it gives up with a SolverError (the sweeps of the test suite need at most about 150)
 MAX_STEP_TRIALS = 1000
-
-
-@dataclass(frozen=True)
-class PoseSolution:
-    """One assembled configuration.
-
-    Attributes
-    ----------
-    q : (nq,) array
-    driver_value : float or None
-        SI value of the driver at ``q``.
-    residual : float
-        Largest absolute closure residual [m].
-    iterations : int
-        Newton iterations spent on this pose (for a pose reached by continuation: the
-        corrector iterations of the continuation steps too).
-    method : {'newton', 'continuation'}
-        How the pose was found: Newton's method from the guess, or continuation along the
-        branch (from the guess's assembled pose, or from the previous pose of a track).
-    """
-
-    q: FloatArray
-    driver_value: float | None
-    residual: float
-    iterations: int
-    method: str = "newton"
-
-
-@dataclass(frozen=True)
-class Fold:
-    """An end of the followed branch where it turns back: no pose of the branch has the driver beyond it.
-
-    Attributes
-    ----------
-    value : float
-        Driver value at the fold [SI] (the driver's extreme along the branch).
-    direction : int
-        +1: the branch's largest driver value; -1: its smallest.
-    past : (k,) array
-        The requested driver values [SI] beyond the fold, in the order asked; they have no
-        solution on the followed branch (another branch may hold them).
-    """
-
-    value: float
-    direction: int
-    past: FloatArray
-
-
-@dataclass
-class PathResult:
-    """Solutions along a list of driver values, all on one branch.
-
-    ``solutions[i]`` is None where ``values[i]`` has no real solution on the tracked branch.
-    ``intervals`` lists the feasible interval [lo, hi] (SI) of the followed branch (at most one),
-    each end found to ``resolution`` unless it is the end of the driver's range. ``folds`` lists
-    the folds the sweep reached, with the requested values past each (in the order they were met).
-    ``start`` says how the branch's first pose was found (``'newton'`` or ``'continuation'``, see
-    :meth:`ClosedLoopSolver.solve`), or is None when no pose was found: ``'continuation'`` where
-    Newton failed at the first value and continuation along the start pose's branch reached it;
-    ``'newton'`` where Newton found it, and where the first value lies past a fold of the start
-    pose's branch (the branch is then the start pose's own, assembled by Newton at its own driver
-    value, and the fold says why the first value has no pose).
-    """
-
-    values: FloatArray
-    solutions: list[PoseSolution | None]
-    intervals: list[list[float]] = field(default_factory=list)
-    folds: list[Fold] = field(default_factory=list)
-    start: str | None = None
-
-    @property
-    def feasible(self) -> BoolArray:
-        return np.array([s is not None for s in self.solutions], dtype=bool)
-
-    @property
-    def past_fold(self) -> BoolArray:
-        """(n,) bool: the requested value lies past a fold of the followed branch."""
-        out = np.zeros(len(self.values), dtype=bool)
-        for f in self.folds:
-            out |= np.isin(self.values, f.past)
-        return out
-
-    @property
-    def iterations(self) -> int:
-        return sum(s.iterations for s in self.solutions if s is not None)
-
-    @property
-    def max_residual(self) -> float:
-        r = [s.residual for s in self.solutions if s is not None]
-        return max(r) if r else float("nan")
-
-
-class _WalkEnd(NamedTuple):
-    """Where a walk along the branch ended: ``kind`` ``'target'`` (``q`` on the branch where the driver
-    is ``value``, the target), ``'fold'`` (``value``: the driver's extreme, where the curve turns
-    back), ``'limit'`` (the end of the driver's range) or ``'stalled'`` (``value``: the last driver
-    value reached)."""
-
-    kind: Literal["target", "fold", "limit", "stalled"]
-    value: float
-    q: FloatArray | None = None
 
 
 class ClosedLoopSolver:
@@ -202,6 +107,12 @@ class ClosedLoopSolver:
         self.rows = self.m + (1 if self.driver is not None else 0)
         if isinstance(self.driver, FlexionDriver):
             self._check_flexion_defined(self.driver)
+        #: the driver's values wrap at +-pi (:mod:`kneeopt.kinematics.circle`): counted unwrapped along a branch
+        self.circle = self.driver is not None and is_circle(mech, self.driver)
+        held = set(hold or {})
+        #: every joint's <limit>, held whichever coordinate drives (the driver's own joint is its range)
+        self.limits = JointLimits(mech, held | ({self.driver.name} if isinstance(self.driver, JointDriver) else set()))
+        self._reference: tuple[PoseSolution, int, FloatArray | None] | None = None  # pose, orientation, null basis
         # Where the equations leave freedom, the side chains that close loops (ligament chains) move
         # first and the joints between the fixed and the moving link (the knee's own) only as far as
         # the equations need: coordinates nothing determines keep their values.
@@ -275,8 +186,16 @@ class ClosedLoopSolver:
             r[:, i:i + t.size] = t.value(bk)
             i += t.size
         if self.driver is not None:
-            r[:, i] = self.driver.value(bk) - (0.0 if targets is None else targets)
+            r[:, i] = self._driver_gap(self.driver.value(bk), targets)
         return r
+
+    def _driver_gap(self, v: FloatArray, targets: Targets) -> FloatArray:
+        """The driver's rows ``v - target`` (N,) [SI], by the shorter way round for a driver that wraps."""
+        d = v - (0.0 if targets is None else targets)
+        if self.circle:
+            d = (d + np.pi) % TURN - np.pi
+        gap: FloatArray = d
+        return gap
 
     def _residuals_and_jacobians(self, bk: BatchKinematics, targets: Targets) -> tuple[FloatArray, FloatArray]:
         N = bk.P.shape[0]
@@ -288,7 +207,7 @@ class ClosedLoopSolver:
             i += t.size
         if self.driver is not None:
             v, J[:, i] = self.driver.value_and_jacobian(bk)
-            r[:, i] = v - (0.0 if targets is None else targets)
+            r[:, i] = self._driver_gap(v, targets)
         return r, J
 
     def closure_residual(self, Q: npt.ArrayLike) -> FloatArray:
@@ -309,6 +228,11 @@ class ClosedLoopSolver:
         driver = self._drv
         bk = self.bk.update(np.atleast_2d(Q), jacobians=False)
         return driver.value(bk)
+
+    def _driver_near(self, q: FloatArray, near: float) -> float:
+        """The driver's value [SI] at ``q``, counted unwrapped near ``near`` for a driver that wraps."""
+        raw = float(self.driver_values(q[None, :])[0])
+        return unwrapped(raw, near) if self.circle else raw
 
     def _driver_value(self, sol: PoseSolution) -> float:
         """The driver's value [SI] at a solution (computed where the solution has none)."""
@@ -415,23 +339,26 @@ class ClosedLoopSolver:
 
     # ------------------------------------------------------------------ single poses
     def solve(self, target: float | None = None, q_guess: npt.ArrayLike | None = None) -> PoseSolution:
-        """Assemble the mechanism at driver value ``target`` [SI] from ``q_guess`` (default: reference).
+        """Assemble the mechanism at driver value ``target`` [SI] on the branch of ``q_guess`` (default:
+        the reference configuration).
 
-        Newton's method from the guess comes first. Where it fails, the pose is sought by
-        continuation along the branch of the guess: the guess is assembled at its own driver
-        value, and that branch is followed to ``target`` (pseudo-arclength continuation where
-        the closures leave a curve, driver steps otherwise). ``PoseSolution.method`` says which
-        of the two found the pose.
+        The guess is assembled by Newton at its own driver value (the start pose: the assembly
+        is the guess's), and that branch is followed to ``target`` by continuation
+        (pseudo-arclength where the closures leave a curve, driver steps otherwise); Newton never
+        jumps from the guess to the target, where it may land on another assembly. For an angle
+        driver that wraps, where the branch ends before ``target`` one way it is followed the other
+        way round. ``PoseSolution.method`` is ``'newton'`` where ``target`` is the guess's own driver
+        value, else ``'continuation'``; ``PoseSolution.assembly`` says which assembly the pose is on.
 
         Raises
         ------
         DriverRangeError
             ``target`` outside the driver's range.
         InfeasiblePoseError
-            Neither found a pose. The message says what happened: the continuation reached a
+            No pose on that branch. The message says what happened: the continuation reached a
             fold at X before ``target`` (no real solution on that branch; ``error.fold`` holds
-            X [SI]), the guess itself does not assemble, or the continuation stalled.
-            ``error.residual`` is the largest closure residual [m] where Newton stopped.
+            X [SI]), the limit of a joint, the guess itself does not assemble, or the
+            continuation stalled.
         SolverError
             The continuation could not proceed at some driver value (its step halving gave up).
         """
@@ -440,16 +367,14 @@ class ClosedLoopSolver:
         if target is None:
             raise ValueError("this solver has a driver: give a target value")
         self.driver.check(target)
-        q0 = self._guess(q_guess)
-        Q, it, ok, r = self._assemble(q0, target)
-        if ok[0]:
-            return self._solutions(Q, it, r)[0]
-        found = self._continue_from(q0, target)
-        if isinstance(found, PoseSolution):
-            return found
         where = "the reference pose" if q_guess is None else "the guess"
-        raise InfeasiblePoseError(self._halt_message(target, r[0], found, where), driver_value=target,
-                                  residual=self._closure_max(r[0]), fold=found.value if found.kind == "fold" else None)
+        start = self._start_pose(q_guess, where)
+        found = self._reach(start, float(target))
+        if isinstance(found, PoseSolution):
+            return self._finish([found], [float(target)], [found.driver_value or 0.0], start)[0]
+        halts = found
+        raise InfeasiblePoseError(self._halt_message(float(target), halts, where), driver_value=target,
+                                  residual=0.0, fold=next((h.value for h in halts if h.kind == "fold"), None))
 
     def _guess(self, q_guess: npt.ArrayLike | None) -> FloatArray:
         return self.q_reference if q_guess is None else np.asarray(q_guess, dtype=float)
@@ -460,6 +385,54 @@ class ClosedLoopSolver:
         if ok[0]:
             return self._solutions(Q, it, r)[0]
         raise InfeasiblePoseError(self._fail_message(r[0]), driver_value=target, residual=float(np.abs(r[0]).max()))
+
+    def _start_pose(self, q_guess: npt.ArrayLike | None, where: str = "the start configuration") -> PoseSolution:
+        """The start pose: ``q_guess`` (default: the reference configuration) assembled by Newton at its
+        own driver value (clipped to the driver's range; wrapped into [-pi, pi) for a driver that wraps).
+
+        Raises InfeasiblePoseError where it does not assemble or lies outside a joint's limit.
+        """
+        q0 = self._guess(q_guess).copy()
+        driver = self._drv
+        v0 = float(self.driver_values(q0[None, :])[0])
+        if self.circle:
+            if isinstance(driver, JointDriver):
+                q0[driver.idx_q] += wrap(v0) - v0
+            v0 = wrap(v0)
+        else:
+            lo, hi = driver.range
+            v0 = min(max(v0, lo), hi)
+        Q, it, ok, r = self._assemble(q0, v0)
+        name = driver.name
+        if not ok[0]:
+            raise InfeasiblePoseError(
+                f"{where} does not assemble at its own {name} = {self._show(v0)} (largest closure residual "
+                f"{self._closure_max(r[0]) / MM:.3g} mm after Newton), so there is no branch to follow",
+                driver_value=v0, residual=self._closure_max(r[0]))
+        joint = self.limits.outside(Q[0])
+        if joint is not None:
+            raise InfeasiblePoseError(f"{where}, assembled at its own {name} = {self._show(v0)}, is past the limit "
+                                      f"of joint {joint}", driver_value=v0, residual=0.0)
+        return self._solutions(Q, it, r)[0]
+
+    def _reach(self, start: PoseSolution, target: float,
+               resolution: float = 0.01 * DEG) -> PoseSolution | list[Halt]:
+        """The pose at ``target`` [SI] on the branch of ``start``, by continuation; for a driver that wraps,
+        the other way round where the branch ends first. Else the halts met (one per way tried)."""
+        v0 = self._driver_value(start)
+        if target == v0:
+            return start
+        found = self._continue_to(start.q, v0, target, resolution)
+        if isinstance(found, PoseSolution):
+            return found
+        halts = [found]
+        if self.circle and found.kind != "stalled":
+            other = target - TURN if target > v0 else target + TURN
+            again = self._continue_to(start.q, v0, other, resolution)
+            if isinstance(again, PoseSolution):
+                return again
+            halts.append(again)
+        return halts
 
     def _assemble(self, q0: FloatArray, target: float | None, max_jump: float = np.inf) -> NewtonResult:
         """Newton from one guess; far from a solution, where the side chains alone may not get
@@ -492,41 +465,30 @@ class ClosedLoopSolver:
         """Why Newton found no pose of a solver without a driver (``r``: the residuals where it stopped)."""
         return f"no real solution of the closures (largest residual {np.abs(r).max() / MM:.3g} mm after Newton)"
 
-    def _halt_message(self, target: float, r: FloatArray, halt: _Halt, where: str) -> str:
-        """Why neither Newton from ``where`` nor continuation along its branch reached ``target``."""
+    def _halt_message(self, target: float, halts: list[Halt], where: str) -> str:
+        """Why continuation along the branch of ``where`` did not reach ``target`` (each way tried)."""
         name = self._drv.name
-        newton = (f"Newton from {where} failed (largest closure residual {self._closure_max(r) / MM:.3g} mm, "
-                  f"{name} {self._show(abs(float(r[-1])))} from the target)")
-        if halt.kind == "fold":
-            return (f"no real solution at {name} = {self._show(target)}: {newton}, and continuation from {where} "
-                    f"({name} = {self._show(halt.start_value)}) reached a fold at {self._show(halt.value)} "
-                    f"before {self._show(target)}")
-        if halt.kind == "unassembled":
-            return (f"no solution found at {name} = {self._show(target)}: {newton}, and {where} does not assemble "
-                    f"at its own {name} = {self._show(halt.start_value)} (largest residual "
-                    f"{halt.residual / MM:.3g} mm), so there is no branch to continue along")
-        return (f"no solution found at {name} = {self._show(target)}: {newton}, and continuation from {where} "
-                f"({name} = {self._show(halt.start_value)}) stalled at {self._show(halt.value)} "
-                f"before {self._show(target)}")
-
-    def _continue_from(self, q0: FloatArray, target: float, resolution: float = 0.01 * DEG) -> PoseSolution | _Halt:
-        """Assemble ``q0`` at its own driver value, then follow that branch to ``target``.
-
-        Returns the pose, or a :class:`_Halt` saying where and why the continuation stopped.
-        """
-        lo, hi = self._drv.range
-        v0 = min(max(float(self.driver_values(q0[None, :])[0]), lo), hi)
-        Q, it, ok, r = self._assemble(q0, v0)
-        if not ok[0]:
-            return _Halt("unassembled", v0, v0, q0, self._closure_max(r[0]))
-        return self._continue_to(Q[0], v0, target, resolution, int(it[0]))
+        h0 = halts[0]
+        parts = []
+        for h in halts:
+            way = "" if len(halts) == 1 else (" going up" if h.value > h.start_value else " going down")
+            if h.kind == "fold":
+                parts.append(f"reached a fold at {self._show(h.value)}{way}")
+            elif h.kind == "limit":
+                parts.append(f"reached the limit of joint {h.joint} at {self._show(h.value)}{way}")
+            else:
+                parts.append(f"stalled at {self._show(h.value)}{way}")
+        lead = "no real solution" if all(h.kind != "stalled" for h in halts) else "no solution found"
+        shown = self._show(target)
+        return (f"{lead} at {name} = {shown} on the branch of {where}: continuation from {where} ({name} = "
+                f"{self._show(h0.start_value)}) {' and '.join(parts)} before {shown}")
 
     def _continue_to(self, q: FloatArray, v: float, target: float, resolution: float = 0.01 * DEG,
-                     iterations: int = 0) -> PoseSolution | _Halt:
+                     iterations: int = 0) -> PoseSolution | Halt:
         """Follow the branch through the solution ``q`` (driver value ``v``) to ``target``.
 
-        Returns the pose, or a :class:`_Halt`: a fold (``value`` the fold's driver value) or a
-        stall before ``target``.
+        Returns the pose, or a :class:`Halt`: a fold (``value`` the fold's driver value), a joint's
+        limit, or a stall before ``target``.
         """
         if target == v:
             Q, it, ok, r = self.newton(q[None, :], target, max_jump=1e-6)
@@ -539,13 +501,17 @@ class ClosedLoopSolver:
                 end = self._walk_steps(q, v, direction, target, resolution)
             iterations += self._corrector_iterations - before
             if end.kind != "target" or end.q is None:
-                return _Halt("fold" if end.kind == "fold" else "stalled", end.value, v, q)
+                if end.kind == "fold":
+                    return Halt("fold", end.value, v, q)
+                if end.kind == "joint":
+                    return Halt("limit", end.value, v, q, end.joint)
+                return Halt("stalled", end.value, v, q)
             # the continuation put end.q on the closures and at the target to the bisection's precision:
             # Newton only polishes the driver equation, and must not move
             Q, it, ok, r = self.newton(end.q[None, :], target, max_jump=1e-6)
         if not ok[0]:
-            return _Halt("stalled", target, v, q)
-        return self._solutions(Q, it + iterations, r, method="continuation")[0]
+            return Halt("stalled", target, v, q)
+        return self._solutions(Q, it + iterations, r, [0], np.array([target]), method="continuation")[0]
 
     # ------------------------------------------------------------------ continuation
     def tangent(self, q: FloatArray, v: float) -> FloatArray:
@@ -619,16 +585,20 @@ class ClosedLoopSolver:
     def track(self, values: npt.ArrayLike, q_start: npt.ArrayLike | None = None, *, find_intervals: bool = True,
               resolution: float = 0.01 * DEG, anchor_step: float | None = None,
               progress: Callable[[int], object] | None = None) -> PathResult:
-        """Solve along driver ``values`` (SI, in the order given) on one branch.
+        """Solve along driver ``values`` (SI) on one branch: the branch of ``q_start`` (default: the
+        reference configuration).
 
-        The first value is assembled from ``q_start`` (default: the reference configuration) as
-        :meth:`solve` does (Newton, then continuation along the branch of ``q_start``); later
-        values continue that branch. The branch is the piece of the solution curve between two
-        folds (where the driver turns back) through the start pose: a value beyond a fold gets
+        ``q_start`` is assembled by Newton at its own driver value (the start pose); every value
+        is then reached from it by continuation along the driver, those above the start's value
+        in ascending order and those below in descending order, whatever order they are asked in
+        (the poses do not depend on it). The branch is the piece of the solution curve through the
+        start pose between its ends: folds (where the driver turns back), the limit of a joint, or
+        the end of the driver's range; an angle driver that wraps (:mod:`~kneeopt.kinematics.circle`)
+        may go round through +-180 deg, or round the whole circle. A value beyond an end gets
         ``None`` and is listed in ``PathResult.folds`` as past it; nothing is sought on another
-        branch. With ``find_intervals``, the feasible interval of the driver on the branch is
-        located to ``resolution`` (default 0.01 deg, positive). ``progress``, if given, is called with the
-        number of values done.
+        branch. With ``find_intervals``, the branch's interval is found from the start pose to
+        ``resolution`` (default 0.01 deg, positive) before any value is solved. ``progress``, if
+        given, is called with the number of values done.
         """
         if self.driver is None:
             raise ValueError("tracking needs a driver")
@@ -640,17 +610,176 @@ class ClosedLoopSolver:
             self.driver.check(v)
         if anchor_step is None:
             anchor_step = 3.0 * DEG if self.driver.unit == "rad" else 3.0 * MM
-        anchors = _anchors(values, anchor_step)
-        guess = self.q_reference.copy() if q_start is None else np.asarray(q_start, dtype=float)
-        walk = _BranchWalk(self, values, guess, resolution)
-        self._solve_anchors_and_gaps(walk, anchors, progress)
-        result = PathResult(values, walk.sols, start=walk.start)
-        if find_intervals and any(s is not None for s in walk.sols):
-            result.intervals.append(self._feasible_interval(walk, resolution))
-        result.folds = walk.folds()
+        start = self._start_pose(q_start, "the reference pose" if q_start is None else "the start configuration")
+        branch = self.branch_interval(start, resolution) if find_intervals else None
+        sols, past = self._follow(values, start, branch, resolution, anchor_step, progress)
+        if self.circle and branch is None and past:
+            # values past an end one way may lie on the branch the other way round
+            branch = self.branch_interval(start, resolution)
+            sols, past = self._follow(values, start, branch, resolution, anchor_step, None)
+        return self._path(values, start, sols, past, branch if find_intervals else None)
+
+    def _follow(self, values: FloatArray, start: PoseSolution, branch: BranchInterval | None, resolution: float,
+                anchor_step: float, progress: Callable[[int], object] | None
+                ) -> tuple[list[tuple[float, PoseSolution] | None], dict[int, tuple[int, BranchEnd]]]:
+        """Both sides of the start pose walked (:mod:`~kneeopt.kinematics.tracking`): for each value its
+        representative on the branch and pose (or None), and the values past an end."""
+        v0 = self._driver_value(start)
+        p = plan(values, v0, branch)
+        if progress and p.past:
+            progress(len(p.past))
+        sols: list[tuple[float, PoseSolution] | None] = [None] * len(values)
+        past = dict(p.past)
+        for d, (idx, u) in p.sides.items():
+            if not idx:
+                continue
+            end = None if branch is None else (branch.hi if d > 0 else branch.lo)
+            walk = BranchWalk(self, u, start, d, end, resolution, anchor_step)
+            self._solve_anchors_and_gaps(walk, _anchors(u, anchor_step), progress)
+            for k, i in enumerate(idx):
+                sol = walk.sols[k]
+                if sol is not None:
+                    sols[i] = (float(u[k]), sol)
+                elif k in walk.past and walk.end is not None:
+                    past[i] = (d, walk.end)
+        return sols, past
+
+    def _path(self, values: FloatArray, start: PoseSolution, found: list[tuple[float, PoseSolution] | None],
+              past: dict[int, tuple[int, BranchEnd]], branch: BranchInterval | None) -> PathResult:
+        """The PathResult: poses moved to the requested values' turn, assemblies, folds and the interval."""
+        idx = [i for i, f in enumerate(found) if f is not None]
+        sols: list[PoseSolution | None] = [None] * len(values)
+        done = self._finish([cast(tuple[float, PoseSolution], found[i])[1] for i in idx],
+                            [float(values[i]) for i in idx], [cast(tuple[float, PoseSolution], found[i])[0] for i in idx],
+                            start)
+        for i, s in zip(idx, done):
+            sols[i] = s
+        result = PathResult(values, sols, start=None if not idx else done[0].method,
+                            start_value=self._driver_value(start), assembly=self.assembly_of(start), branch=branch)
+        if branch is not None:
+            result.intervals.append(branch.bounds)
+        result.folds = _folds(values, past)
         return result
 
-    def _solve_anchors_and_gaps(self, walk: _BranchWalk, anchors: list[int],
+    def _finish(self, sols: Sequence[PoseSolution], requested: Sequence[float], reps: Sequence[float],
+                start: PoseSolution) -> list[PoseSolution]:
+        """The poses as returned: each at its requested value's turn (an angle that wraps counted in
+        [-pi, pi], a limited revolute joint inside its limit), with its assembly.
+
+        Raises SolverError where a pose is on another assembly than the start pose (a jump: never
+        expected of continuation, checked on every pose where the test applies).
+        """
+        if not sols:
+            return []
+        out = []
+        for sol, v, u in zip(sols, requested, reps):
+            q, dv = sol.q, sol.driver_value
+            shift = v - u
+            if shift != 0.0:
+                q = q.copy()
+                if isinstance(self.driver, JointDriver):
+                    q[self.driver.idx_q] += shift
+                dv = None if dv is None else dv + shift
+            out.append(replace(sol, q=self.limits.normalised(q), driver_value=dv))
+        start_assembly = self.assembly_of(start)
+        ref = self._reference_pose()
+        if self.rows != int(self.active.sum()) or ref is None or not ref[1]:
+            # no sign test pose by pose: every pose is on the start pose's branch by continuation
+            return [replace(s, assembly=start_assembly) for s in out]
+        ref_sign = ref[1]
+        signs = cast(IntArray, self._orientation_signs(np.array([s.q for s in out])))
+        s0 = int(cast(IntArray, self._orientation_signs(start.q[None, :]))[0])
+        for s, sign in zip(out, signs):
+            if s0 and sign and sign != s0:
+                name = self._drv.name
+                raise SolverError(f"the pose at {name} = {self._show(self._driver_value(s))} is on another assembly "
+                                  f"than the start pose (the sign of det [J; N^T] changed): a jump the continuation "
+                                  f"should have refused", status="assembly jump")
+        return [replace(s, assembly=int(sign * ref_sign) if sign else 0) for s, sign in zip(out, signs)]
+
+    # ------------------------------------------------------------------ assembly
+    def _reference_pose(self) -> tuple[PoseSolution, int, FloatArray | None] | None:
+        """The reference configuration assembled at its own driver value, the sign of det [J; N^T] there
+        (0 at a fold) and N, the null basis of the equations there (None where they are square);
+        None where the reference does not assemble."""
+        if self._reference is None:
+            try:
+                pose = self._start_pose(None, "the reference pose")
+            except InfeasiblePoseError:
+                return None
+            _, J = self.evaluate(pose.q[None, :], 0.0)
+            Ja = J[0][:, self.active]
+            N = None
+            if Ja.shape[0] < Ja.shape[1]:
+                N = np.linalg.svd(Ja)[2][Ja.shape[0]:]
+            self._reference = (pose, 0, N)
+            signs = self._orientation_signs(pose.q[None, :])
+            self._reference = (pose, 0 if signs is None else int(signs[0]), N)
+        return self._reference
+
+    def _orientation_signs(self, Q: FloatArray) -> IntArray | None:
+        """The sign (N,) of det [J; N^T] at configurations ``Q`` (N, nq), J the closures' and driver's
+        Jacobian (active columns) and N the null basis at the reference pose (none where the equations
+        are square), normalised by its rows' norms: 0 where its size is below 1e-9 (a fold). None
+        where there is no such test (no driver, more equations than unknowns)."""
+        if self.driver is None:
+            return None
+        _, J = self.evaluate(Q, 0.0)
+        Ja = J[:, :, self.active]
+        rows, cols = Ja.shape[1], Ja.shape[2]
+        if rows > cols:
+            return None
+        if rows < cols:
+            ref = self._reference_pose()
+            N = None if ref is None else ref[2]
+            if N is None or N.shape[0] != cols - rows:
+                return None
+            Ja = np.concatenate([Ja, np.broadcast_to(N, (len(Q),) + N.shape)], axis=1)
+        norms = np.linalg.norm(Ja, axis=2).prod(axis=1)
+        d = np.linalg.det(Ja) / np.maximum(norms, 1e-300)
+        signs: IntArray = np.where(np.abs(d) < 1e-9, 0, np.sign(d)).astype(int)
+        return signs
+
+    def assembly_of(self, sol: PoseSolution) -> int | None:
+        """+1 where the pose ``sol`` is on the reference configuration's assembly (the sign of det [J; N^T]
+        is the reference pose's), -1 on the other, 0 at a fold; None without a test (no driver, a
+        reference that does not assemble, more equations than unknowns)."""
+        ref = self._reference_pose()
+        if ref is None or not ref[1]:
+            return None
+        if np.array_equal(sol.q, ref[0].q):
+            return 1
+        signs = self._orientation_signs(sol.q[None, :])
+        return None if signs is None else int(signs[0] * ref[1])
+
+    # ------------------------------------------------------------------ the branch's interval
+    def branch_interval(self, start: PoseSolution | None = None, resolution: float = 0.01 * DEG) -> BranchInterval:
+        """The driver's interval on the branch of ``start`` (default: the reference pose), found from it.
+
+        Each end is a fold, the limit of a joint or the end of the driver's range, found to
+        ``resolution``; an angle driver that wraps may go round the whole circle (both ends of kind
+        ``'circle'``, the interval [-pi, pi]).
+        """
+        _check_resolution(resolution)
+        if start is None:
+            start = self._start_pose(None, "the reference pose")
+        v0 = self._driver_value(start)
+        hi = self.branch_end(start.q, v0, 1, resolution)
+        if hi.kind == "circle":
+            return BranchInterval(BranchEnd(-np.pi, "circle"), BranchEnd(np.pi, "circle"), True)
+        lo = self.branch_end(start.q, v0, -1, resolution)
+        if lo.kind == "circle":
+            return BranchInterval(BranchEnd(-np.pi, "circle"), BranchEnd(np.pi, "circle"), True)
+        return BranchInterval(lo, hi, self.circle)
+
+    def branch_end(self, q: FloatArray, v: float, direction: int, resolution: float = 0.01 * DEG) -> BranchEnd:
+        """The end in ``direction`` (+1 or -1) of the branch through the solution ``q`` (driver value ``v``)."""
+        if self._curve_nullity(q) != 1:
+            # the closures leave more (or less) than a curve: march along the driver instead
+            return self._walk_steps(q, v, direction, None, resolution).branch_end()
+        return self._walk_arclength(q, v, direction).branch_end()
+
+    def _solve_anchors_and_gaps(self, walk: BranchWalk, anchors: list[int],
                                 progress: Callable[[int], object] | None) -> None:
         """The anchors in sequence along the branch, then each gap between two solved anchors
         together (:meth:`_fill`, once the next anchor is known too); a gap where the branch ends
@@ -681,16 +810,6 @@ class ClosedLoopSolver:
                 progress(a - anchors[k - 1])
         for g in pending:
             self._fill(values, sols, anchors, g)
-
-    def _feasible_interval(self, walk: _BranchWalk, resolution: float) -> list[float]:
-        """[lo, hi] [SI] of the branch: the ends the walk met, else found from its lowest and highest pose."""
-        values = walk.values
-        solved = [(i, s) for i, s in enumerate(walk.sols) if s is not None]
-        lo_sol = min(solved, key=lambda p: values[p[0]])[1]
-        hi_sol = max(solved, key=lambda p: values[p[0]])[1]
-        lo = walk.ends[-1] if -1 in walk.ends else self.interval_end(lo_sol, -1.0, resolution)
-        hi = walk.ends[1] if 1 in walk.ends else self.interval_end(hi_sol, +1.0, resolution)
-        return [lo, hi]
 
     def _fill(self, values: FloatArray, sols: list[PoseSolution | None], anchors: list[int], k: int) -> None:
         """Solve the values between anchors ``k - 1`` and ``k`` of one branch together.
@@ -786,17 +905,13 @@ class ClosedLoopSolver:
         The branch is followed by pseudo-arclength continuation (the curve's own length is the
         parameter, so the path can pass a fold where the driver turns back); the end is the fold,
         the driver's extreme value along the curve, located where its rate along the curve
-        changes sign, or the end of the driver's range. ``resolution`` (positive) bounds the error of
-        the value returned (the fold is usually found far more precisely).
+        changes sign, where a joint meets its limit, or the end of the driver's range (for a driver
+        that wraps: a whole turn from ``sol``). ``resolution`` (positive) bounds the error of the
+        value returned (the fold is usually found far more precisely). :meth:`branch_end` says
+        which kind of end it is.
         """
         _check_resolution(resolution)
-        lo_range, hi_range = self._drv.range
-        limit = hi_range if direction > 0 else lo_range
-        q, v = sol.q, self._driver_value(sol)
-        if self._curve_nullity(q) != 1:
-            # the closures leave more (or less) than a curve: march along the driver instead
-            return self._interval_end_by_steps(sol, direction, limit, resolution)
-        return self._walk_arclength(q, v, direction).value
+        return self.branch_end(sol.q, self._driver_value(sol), 1 if direction > 0 else -1, resolution).value
 
     def _curve_nullity(self, q: FloatArray) -> int:
         """Dimension of the closures' solution set at ``q`` (1: a curve)."""
@@ -832,38 +947,61 @@ class ClosedLoopSolver:
         d = np.linalg.det(Ja)
         return bool(d[0] * d[1] > 0)
 
-    def _walk_arclength(self, q: FloatArray, v: float, direction: float, target: float | None = None) -> _WalkEnd:
+    def _walk_arclength(self, q: FloatArray, v: float, direction: float, target: float | None = None) -> WalkEnd:
         """Follow the closures' solution curve from the solution ``q`` (driver value ``v``) by
         pseudo-arclength continuation, the driver moving in ``direction`` at first, to ``target``
-        (if given), a fold, the end of the driver's range, or a stall (:class:`_WalkEnd`).
+        (if given), a fold, a joint's limit, the end of the driver's range (a whole turn for a driver
+        that wraps), or a stall (:class:`~kneeopt.kinematics.results.WalkEnd`).
         """
-        driver = self._drv
-        lo_range, hi_range = driver.range
+        lo_range, hi_range = self._drv.range
         limit = hi_range if direction > 0 else lo_range
+        v_start = v
         t, rate = self._curve_tangent(q, direction)
         ds = 0.02  # [tangent norm] initial arclength step
-        for _ in range(2000):
+        for _ in range(5000):
             q_new = self._arclength_step(q, t, ds)
             if q_new is None:
                 ds *= 0.5
                 if ds < 1e-10:
                     break
                 continue
-            v_new = float(self.driver_values(q_new[None, :])[0])
+            joint = self.limits.outside(q_new)
+            if joint is not None:  # the step ends where the first joint meets its limit
+                ds = self._inside_within_step(q, t, ds)
+                q_new = self._arclength_step(q, t, ds) if ds > 0 else q
+                if q_new is None:
+                    return WalkEnd("joint", float(v), joint=joint)
+            v_new = self._driver_near(q_new, v)
             if target is not None and (v_new - target) * direction >= 0:
-                return _WalkEnd("target", float(target), self._bisect_target(q, t, 0.0, ds, target, direction))
-            if (v_new - limit) * direction >= 0 or (driver.unit == "rad" and abs(v_new - v) > np.pi):
-                # the range's end, or an angle that wrapped around through it (atan2 at +-pi)
-                return _WalkEnd("limit", float(limit))
+                return WalkEnd("target", float(target), self._bisect_target(q, t, 0.0, ds, target, direction))
+            if not self.circle and (v_new - limit) * direction >= 0:
+                return WalkEnd("range", float(limit))
+            if self.circle and (v_new - v_start) * direction >= TURN:
+                return WalkEnd("circle", float(v_start + direction * TURN))
             t_new, rate_new = self._curve_tangent(q_new, direction, t)
             if rate_new * rate <= 0 or (v_new - v) * direction < 0:
                 return self._fold_within_step(q, t, rate, ds, (v, v_new), direction, target)
+            if joint is not None:
+                return WalkEnd("joint", float(v_new), joint=joint)
             q, v, t, rate = q_new, v_new, t_new, rate_new
             ds = min(ds * 1.5, 0.1)
-        return _WalkEnd("stalled", float(v))
+        return WalkEnd("stalled", float(v))
+
+    def _inside_within_step(self, q: FloatArray, t: FloatArray, ds: float) -> float:
+        """The largest arclength of the step from ``q`` along ``t`` (at most ``ds``) whose end is inside
+        every joint's limit, by bisection on the limits' margin (``q`` itself is inside)."""
+        a, b = 0.0, ds
+        while b - a > 1e-12:
+            m = 0.5 * (a + b)
+            qm = self._arclength_step(q, t, m)
+            if qm is not None and self.limits.outside(qm) is None:
+                a = m
+            else:
+                b = m
+        return a
 
     def _fold_within_step(self, q: FloatArray, t: FloatArray, rate: float, ds: float, ends: tuple[float, float],
-                          direction: float, target: float | None) -> _WalkEnd:
+                          direction: float, target: float | None) -> WalkEnd:
         """The fold within the arclength step ``ds`` from ``q`` along ``t`` (driver rate ``rate`` at ``q``,
         driver values ``ends`` at both ends of the step): bisection of the arclength on the sign of dv/ds,
         keeping the driver's extreme met. The target instead, where that extreme reaches it."""
@@ -876,7 +1014,7 @@ class ClosedLoopSolver:
             qm = self._arclength_step(q, t, m)
             if qm is None:
                 break
-            vm = float(self.driver_values(qm[None, :])[0])
+            vm = self._driver_near(qm, v)
             if (vm - best) * direction > 0:
                 best, s_best = vm, m
             _, rm = self._curve_tangent(qm, direction, t)
@@ -885,8 +1023,8 @@ class ClosedLoopSolver:
             else:
                 b = m
         if target is not None and (best - target) * direction >= 0:
-            return _WalkEnd("target", float(target), self._bisect_target(q, t, 0.0, s_best, target, direction))
-        return _WalkEnd("fold", float(best))
+            return WalkEnd("target", float(target), self._bisect_target(q, t, 0.0, s_best, target, direction))
+        return WalkEnd("fold", float(best))
 
     def _bisect_target(self, q: FloatArray, t: FloatArray, a: float, b: float, target: float,
                        direction: float) -> FloatArray | None:
@@ -897,54 +1035,52 @@ class ClosedLoopSolver:
             qm = self._arclength_step(q, t, m)
             if qm is None:
                 break
-            if (float(self.driver_values(qm[None, :])[0]) - target) * direction < 0:
+            if (self._driver_near(qm, target) - target) * direction < 0:
                 a = m
             else:
                 b = m
         return self._arclength_step(q, t, b)
 
-    def _walk_steps(self, q: FloatArray, v: float, direction: float, target: float, resolution: float) -> _WalkEnd:
+    def _walk_steps(self, q: FloatArray, v: float, direction: float, target: float | None,
+                    resolution: float) -> WalkEnd:
         """As :meth:`_walk_arclength` where the closures leave more than a curve: driver steps of
-        1 deg (or 1 mm) with step halving; where they cannot go on, the end is found by bisection."""
+        1 deg (or 1 mm) with step halving; where they cannot go on (or a joint leaves its limit),
+        the end is found by bisection of the driver to ``resolution``."""
         driver = self._drv
         step = 1.0 * DEG if driver.unit == "rad" else 1.0 * MM
+        lo_range, hi_range = driver.range
+        limit = hi_range if direction > 0 else lo_range
+        v_start = v
         history: History = [(v, q)]
         while True:
             nxt = v + direction * step
-            if (nxt - target) * direction > 0:
+            if target is not None and (nxt - target) * direction > 0:
                 nxt = target
+            if not self.circle and (nxt - limit) * direction >= 0:
+                nxt = limit
+            if self.circle and (nxt - v_start) * direction >= TURN:
+                return WalkEnd("circle", float(v_start + direction * TURN))
             out = self._advance(history, nxt, resolution / 4)
-            if out is None:
+            joint = None if out is None else self.limits.outside(out[0])
+            if out is None or joint is not None:
+                if history[-1][0] == nxt:
+                    history.pop()  # reached, but past a joint's limit
                 good_v, good_q = history[-1]
-                lo_range, hi_range = driver.range
-                limit = hi_range if direction > 0 else lo_range
-                end = self._interval_end_by_steps(PoseSolution(good_q, good_v, 0.0, 0), direction, limit, resolution)
-                return _WalkEnd("fold", float(end))
+                end = self._bisect_end(good_q, good_v, nxt, resolution)
+                return WalkEnd("fold" if joint is None else "joint", float(end), joint=joint)
             v = nxt
-            if v == target:
-                return _WalkEnd("target", float(target), out[0])
+            if target is not None and v == target:
+                return WalkEnd("target", float(target), out[0])
+            if not self.circle and v == limit:
+                return WalkEnd("range", float(limit))
 
-    def _interval_end_by_steps(self, sol: PoseSolution, direction: float, limit: float, resolution: float) -> float:
-        """End of the driver's feasible interval by continuation in driver steps and bisection."""
-        step = 1.0 * DEG if self._drv.unit == "rad" else 1.0 * MM
-        good_v, good_q = self._driver_value(sol), sol.q
-        history: History = [(good_v, good_q)]
-        while True:
-            v = good_v + direction * step
-            if (v - limit) * direction >= 0:
-                v = limit
-            out = self._advance(history, v, resolution / 4)
-            if out is None:
-                bad_v = v
-                good_v, good_q = history[-1]
-                break
-            good_v, good_q = v, out[0]
-            if v == limit:
-                return float(limit)
+    def _bisect_end(self, good_q: FloatArray, good_v: float, bad_v: float, resolution: float) -> float:
+        """The last driver value between ``good_v`` (its pose ``good_q``) and ``bad_v`` with a pose inside
+        every joint's limit, by bisection to ``resolution``."""
         while abs(bad_v - good_v) > resolution:
             mid = 0.5 * (good_v + bad_v)
             Q, _, ok, _ = self.newton(good_q[None, :], mid, max_jump=self.max_jump)
-            if ok[0]:
+            if ok[0] and self.limits.outside(Q[0]) is None:
                 good_v, good_q = mid, Q[0]
             else:
                 bad_v = mid
@@ -997,6 +1133,20 @@ def _check_resolution(resolution: float) -> None:
         raise ValueError(f"resolution must be a positive driver value [rad or m], got {resolution!r}")
 
 
+def _folds(values: FloatArray, past: Mapping[int, tuple[int, BranchEnd]]) -> list[Fold]:
+    """The folds and joint limits with requested values past them, each listing those values in the
+    order asked, in the order the first of them was asked (ends of the driver's range left out)."""
+    groups: dict[tuple[int, float, str | None], list[int]] = {}
+    for i in sorted(past):
+        direction, end = past[i]
+        if end.kind in ("fold", "limit"):
+            groups.setdefault((direction, end.value, end.joint), []).append(i)
+    out = []
+    for (direction, value, joint), idx in groups.items():
+        out.append((idx[0], Fold(float(value), direction, values[idx].copy(), joint)))
+    return [f for _, f in sorted(out, key=lambda m: m[0])]
+
+
 def _anchors(values: FloatArray, anchor_step: float) -> list[int]:
     """Indices of the anchors: the first value, the last, and every value at least ``anchor_step``
     from the previous anchor."""
@@ -1006,150 +1156,6 @@ def _anchors(values: FloatArray, anchor_step: float) -> list[int]:
         if abs(values[i] - values[anchors[-1]]) >= anchor_step or i == n - 1:
             anchors.append(i)
     return anchors
-
-
-@dataclass(frozen=True)
-class _Halt:
-    """Where a continuation stopped short of its target, and why.
-
-    ``kind``: ``'fold'`` (``value``: the fold's driver value), ``'stalled'`` (``value``: the last
-    driver value reached) or ``'unassembled'`` (the start does not assemble at its own driver
-    value, ``value``; ``residual``: its largest closure residual [m]). ``start_value`` and
-    ``start_q``: the start of the continuation (assembled, but for ``'unassembled'``).
-    """
-
-    kind: Literal["fold", "stalled", "unassembled"]
-    value: float
-    start_value: float
-    start_q: FloatArray
-    residual: float = 0.0
-
-
-class _BranchWalk:
-    """One continuation along the branch of its start pose, value by value.
-
-    Holds the poses solved so far (``sols``), the last few for prediction (``history``), and the
-    branch's ends once met (``ends``: direction -> driver value [SI], a fold or the end of the
-    driver's range). A value beyond an end is past it: it gets no pose, and nothing is sought
-    on another branch.
-    """
-
-    def __init__(self, solver: ClosedLoopSolver, values: FloatArray, guess: FloatArray, resolution: float):
-        self.solver = solver
-        self.values = values
-        self.guess = guess
-        self.resolution = resolution
-        self.min_step = resolution / 4
-        self.sols: list[PoseSolution | None] = [None] * len(values)
-        self.history: History = []
-        self.ends: dict[int, float] = {}
-        self.past: dict[int, set[int]] = {-1: set(), 1: set()}
-        self.start: str | None = None
-        self.gave_up = False  # continuation from the guess stalled, or the guess does not assemble
-
-    def _beyond(self, v: float) -> int:
-        for d, x in self.ends.items():
-            if (v - x) * d > 0:
-                return d
-        return 0
-
-    def _end(self, direction: int) -> float:
-        """The branch's end in ``direction``, found once from the last pose reached."""
-        if direction not in self.ends:
-            v, q = self.history[-1]
-            self.ends[direction] = self.solver.interval_end(PoseSolution(q, v, 0.0, 0), direction, self.resolution)
-        return self.ends[direction]
-
-    def _accept(self, i: int, sol: PoseSolution) -> None:
-        self.sols[i] = sol
-        if not self.history or self.history[-1][0] != self.values[i]:  # _advance has put it there already
-            self.history.append((self.values[i], sol.q))
-            del self.history[:-3]
-
-    def rewind(self, prev: int, a: int) -> None:
-        """Forget value ``a`` and continue from value ``prev`` again (if it was solved)."""
-        self.sols[a] = None
-        self.past[-1].discard(a)
-        self.past[1].discard(a)
-        sp = self.sols[prev]
-        if sp is not None:
-            self.history = [(self.values[prev], sp.q)]
-
-    def step(self, i: int) -> None:
-        """Solve value ``i`` on the branch, or mark it past a fold."""
-        if not self.history:
-            self._begin(i)
-            return
-        v = float(self.values[i])
-        d = self._beyond(v)
-        if d:
-            self.past[d].add(i)
-            return
-        s = self.solver
-        last_v, last_q = self.history[-1]
-        if v == last_v:  # a value asked again: the same pose
-            self._accept(i, PoseSolution(last_q.copy(), v, float(s.closure_residual(last_q)[0]), 0, "continuation"))
-            return
-        out = s._advance(self.history, v, self.min_step)
-        if out is not None:
-            self._accept(i, s._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
-                                         method="continuation")[0])
-            return
-        self.history = [(last_v, last_q)]
-        d = 1 if v > last_v else -1
-        if (v - self._end(d)) * d > 0:
-            self.past[d].add(i)
-            return
-        # inside the branch's interval, where stepping in the driver failed (a sharp turn):
-        # follow the curve itself
-        found = s._continue_to(last_q, last_v, v, self.resolution)
-        if isinstance(found, PoseSolution):
-            self._accept(i, found)
-
-    def _begin(self, i: int) -> None:
-        """The first pose: Newton from the guess, else continuation along the guess's branch."""
-        s = self.solver
-        v = float(self.values[i])
-        Q, it, ok, r = s._assemble(self.guess, v)
-        if ok[0]:
-            sol = s._solutions(Q, it, r)[0]
-        elif self.gave_up:
-            return  # continuation from the guess has stopped short once already: Newton only
-        else:
-            found = s._continue_from(self.guess, v, self.resolution)
-            if isinstance(found, _Halt):
-                self._halted(i, v, found)
-                return
-            sol = found
-        self.start = sol.method
-        self.history = []
-        self._accept(i, sol)
-
-    def _halted(self, i: int, v: float, halt: _Halt) -> None:
-        """Continuation from the guess stopped short of value ``i`` (``v``). At a fold, the guess's
-        branch ends before the value: it is past the fold, and the walk follows that branch from
-        the guess's own pose (Newton assembled it there, so the start is Newton's; the fold says why
-        the first value has no pose). Else the guess is given up: later values try Newton only."""
-        if halt.kind != "fold":
-            self.gave_up = True
-            return
-        d = 1 if v > halt.start_value else -1
-        self.history = [(halt.start_value, halt.start_q)]
-        self.ends[d] = halt.value
-        self.past[d].add(i)
-        self.start = "newton"
-
-    def folds(self) -> list[Fold]:
-        """The folds met, each with the requested values past it (in the order asked)."""
-        lo_range, hi_range = self.solver._drv.range
-        met = []
-        for d in (-1, 1):
-            x = self.ends.get(d)
-            if x is None or not self.past[d] or x == (hi_range if d > 0 else lo_range):
-                continue
-            idx = sorted(self.past[d])
-            met.append((idx[0], Fold(float(x), d, self.values[idx].copy())))
-        return [f for _, f in sorted(met, key=lambda m: m[0])]
 
 
 def _path_joints(mech: Mechanism) -> set[str]:
