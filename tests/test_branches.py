@@ -127,9 +127,9 @@ def test_spherical_knee_delta_folds_are_the_vector_methods():
     assert lo.value / DEG == pytest.approx(48.5130, abs=1e-4) and hi.value / DEG == pytest.approx(81.0141, abs=1e-4)
     assert np.allclose(lo.past / DEG, np.arange(40.0, 48.1, 2.0))
     assert np.allclose(hi.past / DEG, np.arange(82.0, 90.1, 2.0))
-    # 40 deg is past the fold: the branch is the reference pose's own, as Newton assembled it (the fold says
-    # why 40 deg has no pose; no continuation reached it)
-    assert res.start == "newton"
+    # 40 deg is past the fold: the branch is the reference pose's own, and the first value with a row was
+    # reached from the reference pose by continuation, on the reference's assembly
+    assert res.start == "continuation" and res.start_assembly == 1 and (res.assembly == 1).all()
     # the vector method (seed 000 Eq. 2.1) has a real solution just inside each fold and none just outside
     geom = SphericalKneeGeometry.from_mechanism(mech)
     eps = 1e-4 * DEG
@@ -194,10 +194,21 @@ def test_four_dof_knee_folds_agree_between_its_two_files():
     assert abs(fa.value - fb.value) < 0.01 * DEG and np.array_equal(fa.past, fb.past)
 
 
-def test_four_dof_knee_flexion_alone_has_no_fold():
+def test_four_dof_knee_flexion_alone_has_no_fold_and_ends_at_the_acl_length_limit():
+    """With the ligaments' lengths free, the branch does not fold; the ACL's length joint meets its <limit>
+    (+30.03 mm) near 111 deg, and the values beyond are past that limit (no row), not solved outside it.
+    (Flexion alone leaves the tibia three degrees of freedom, which the minimum-norm steps keep where they
+    are: the poses, and so where the ACL meets its limit, depend a few mm on the path taken.)"""
     mech = load_mechanism(FOUR_DOF)
     res = sweep(mech, "flexion", np.arange(0.0, 151.0, 10.0) * DEG)
-    assert res.feasible.all() and not res.folds
+    (end,) = res.folds
+    assert end.kind == "limit" and end.joint == "ACL_length" and end.direction == 1
+    assert 105 < end.value / DEG < 115
+    assert np.allclose(end.past / DEG, np.arange(120.0, 151.0, 10.0))
+    assert res.feasible.sum() == 12 and res.intervals[0][1] == end.value
+    js = mech.pinocchio.joints["ACL_length"]
+    upper = mech.joint("ACL_length").upper
+    assert (res.q[:, js.idx_q] <= upper + 1e-12).all() and res.q[-1, js.idx_q] > 0.5 * upper
 
 
 # ---------------------------------------------------------------- single poses far from the reference
@@ -223,9 +234,13 @@ def test_spherical_knee_flexion_95_found_by_continuation():
     assert np.linalg.norm(pin.difference(solver.model, path.solutions[-1].q, sol.q)) < 1e-8
 
 
-def test_near_pose_is_found_by_newton():
+def test_near_pose_is_found_by_continuation_and_the_reference_value_by_newton():
+    """No Newton step from the reference to a target (it may land on another assembly): a pose 30 deg away
+    is reached by continuation, on the reference's assembly; the reference's own value is Newton's."""
     solver = ClosedLoopSolver(load_mechanism(TIBIA_FIXED), "flexion")
-    assert solver.solve(30 * DEG).method == "newton"
+    sol = solver.solve(30 * DEG)
+    assert sol.method == "continuation" and sol.assembly == 1
+    assert solver.solve(0.0).method == "newton" and solver.solve(0.0).assembly == 1
 
 
 def test_no_real_solution_names_the_fold_continuation_reached():
@@ -233,15 +248,15 @@ def test_no_real_solution_names_the_fold_continuation_reached():
     with pytest.raises(InfeasiblePoseError) as e:
         solver.solve(-95 * DEG)
     msg = str(e.value)
-    assert "Newton from the reference pose failed" in msg
+    assert msg.startswith("no real solution at flexion = -95 deg on the branch of the reference pose")
     assert "continuation from the reference pose (flexion = 0 deg) reached a fold at -15.1196 deg" in msg
     assert msg.endswith("before -95 deg")
     assert e.value.fold / DEG == pytest.approx(-15.12, abs=0.01)
 
 
-def test_newtons_failure_is_reported_with_the_closure_residual_in_mm_and_the_driver_gap_in_deg():
-    """Where Newton stopped, the closures' residual [m] and the driver's distance from the target [rad] are
-    shown each in its unit: the driver's row is not a length (1.3 rad once read '1.3e+03 mm')."""
+def test_no_pose_past_the_fold_is_sought_by_newton_from_the_reference():
+    """Newton from the reference to -95 deg stops off the closures; solve does not take that step: it
+    follows the branch, which ends at the fold, where the closures hold (the error's residual, [m])."""
     solver = ClosedLoopSolver(load_mechanism(TIBIA_FIXED), "flexion")
     _, _, ok, r = solver._assemble(solver.q_reference, -95 * DEG)
     assert not ok[0]
@@ -249,9 +264,7 @@ def test_newtons_failure_is_reported_with_the_closure_residual_in_mm_and_the_dri
     assert closures < 0.05 < gap  # [m] and [rad]: the driver's row is the larger number
     with pytest.raises(InfeasiblePoseError) as e:
         solver.solve(-95 * DEG)
-    assert e.value.residual == closures
-    assert (f"Newton from the reference pose failed (largest closure residual {closures * 1e3:.3g} mm, "
-            f"flexion {np.degrees(gap):.6g} deg from the target)") in str(e.value)
+    assert e.value.residual == 0.0 and "Newton" not in str(e.value)
 
 
 @pytest.mark.parametrize("target", [95.0, -95.0])
@@ -294,21 +307,25 @@ def test_cli_single_pose_by_continuation(tmp_path, capsys):
     out = tmp_path / "P"
     assert main(["sweep", str(TIBIA_FIXED), "--driver", "flexion", "--start", "150", "--stop", "150", "--step", "1",
                  "--out", str(out), "--no-figure"]) == 0
-    assert "the branch was followed from the reference configuration by continuation" in capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert ("branch of the reference configuration (flexion = 0 deg), on the reference configuration's assembly; "
+            "every value reached from it by continuation along the driver") in captured.out
+    assert captured.err == ""
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["samples_solved"] == 1 and summary["start"] == "continuation"
+    assert summary["assembly"] == "reference" and summary["rows_per_assembly"]["reference"] == 1
 
 
 def test_cli_first_value_past_the_fold_is_said_once(tmp_path, capsys):
-    """-20 deg lies past the fold at -15.12 deg: the fold line says why it has no row, and no note about
-    Newton failing there follows (the rows are the reference configuration's branch, as Newton assembled it)."""
+    """-20 deg lies past the fold at -15.12 deg: the fold line says why it has no row, and nothing else is
+    said on stderr (the rows are the reference configuration's branch, reached by continuation)."""
     out = tmp_path / "F"
     assert main(["sweep", str(TIBIA_FIXED), "--driver", "flexion", "--start", "-20", "--stop", "10", "--step", "5",
                  "--out", str(out), "--no-figure"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["1 value(s) past the fold at -15.12 deg: -20"]
     summary = json.loads((out / "sweep.json").read_text())
-    assert summary["samples_solved"] == 6 and summary["start"] == "newton"
+    assert summary["samples_solved"] == 6 and summary["start"] == "continuation"
     (past,) = summary["past_fold"]
     assert past["values_deg"] == [-20.0] and past["side"] == "below"
 

@@ -1,8 +1,9 @@
 """The circle of an angle driver: values that wrap at +-180 deg.
 
-A driver is a circle when its values are angles whose ends are one pose: the Grood-Suntay
-flexion angle (an ``atan2``) and the coordinate of a revolute joint whose ``<limit>`` spans a
-whole turn (or that has none). Along a branch the solver then counts the driver *unwrapped*:
+A driver is a circle when it is the coordinate of a revolute joint whose ``<limit>`` spans a
+whole turn (or that has none): its values -180 and 180 deg are one pose. (The Grood-Suntay
+flexion angle is an ``atan2`` too, but a knee's flexion does not go round: its range ends at
++-180 deg, where a branch that reaches it stops.) Along a branch the solver then counts the driver *unwrapped*:
 each value is the previous one plus the wrapped difference, so that a branch passing 180 deg
 reads 181 deg rather than -179 deg and an interval is one piece ``[lo, hi]`` with
 ``lo <= reference <= hi`` and ``hi - lo <= 360 deg``. Every requested value (in [-180, 180]
@@ -14,15 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.mechanism import Mechanism
-from .drivers import Driver, FlexionDriver, JointDriver
+from .drivers import Driver, JointDriver
 
 TURN = 2.0 * np.pi  #: one whole turn [rad]
 
 
 def is_circle(mech: Mechanism, driver: Driver) -> bool:
-    """True when ``driver``'s values wrap: flexion, or a revolute joint with a whole turn of range."""
-    if isinstance(driver, FlexionDriver):
-        return True
+    """True when ``driver``'s values wrap: a revolute joint with a whole turn of range."""
     if isinstance(driver, JointDriver) and mech.joint(driver.name).type in ("revolute", "continuous"):
         lo, hi = driver.range
         return bool(hi - lo >= TURN - 1e-9)

@@ -368,7 +368,7 @@ class ClosedLoopSolver:
             raise ValueError("this solver has a driver: give a target value")
         self.driver.check(target)
         where = "the reference pose" if q_guess is None else "the guess"
-        start = self._start_pose(q_guess, where)
+        start = self._start_pose(q_guess, where, float(target))
         found = self._reach(start, float(target))
         if isinstance(found, PoseSolution):
             return self._finish([found], [float(target)], [found.driver_value or 0.0], start)[0]
@@ -386,11 +386,13 @@ class ClosedLoopSolver:
             return self._solutions(Q, it, r)[0]
         raise InfeasiblePoseError(self._fail_message(r[0]), driver_value=target, residual=float(np.abs(r[0]).max()))
 
-    def _start_pose(self, q_guess: npt.ArrayLike | None, where: str = "the start configuration") -> PoseSolution:
+    def _start_pose(self, q_guess: npt.ArrayLike | None, where: str = "the start configuration",
+                    target: float | None = None) -> PoseSolution:
         """The start pose: ``q_guess`` (default: the reference configuration) assembled by Newton at its
         own driver value (clipped to the driver's range; wrapped into [-pi, pi) for a driver that wraps).
 
-        Raises InfeasiblePoseError where it does not assemble or lies outside a joint's limit.
+        Raises InfeasiblePoseError where it does not assemble or lies outside a joint's limit (the
+        message names ``target`` [SI], the value sought, when given).
         """
         q0 = self._guess(q_guess).copy()
         driver = self._drv
@@ -404,14 +406,15 @@ class ClosedLoopSolver:
             v0 = min(max(v0, lo), hi)
         Q, it, ok, r = self._assemble(q0, v0)
         name = driver.name
+        lead = "" if target is None else f"no solution at {name} = {self._show(target)}: "
         if not ok[0]:
             raise InfeasiblePoseError(
-                f"{where} does not assemble at its own {name} = {self._show(v0)} (largest closure residual "
+                f"{lead}{where} does not assemble at its own {name} = {self._show(v0)} (largest closure residual "
                 f"{self._closure_max(r[0]) / MM:.3g} mm after Newton), so there is no branch to follow",
                 driver_value=v0, residual=self._closure_max(r[0]))
         joint = self.limits.outside(Q[0])
         if joint is not None:
-            raise InfeasiblePoseError(f"{where}, assembled at its own {name} = {self._show(v0)}, is past the limit "
+            raise InfeasiblePoseError(f"{lead}{where}, assembled at its own {name} = {self._show(v0)}, is past the limit "
                                       f"of joint {joint}", driver_value=v0, residual=0.0)
         return self._solutions(Q, it, r)[0]
 
@@ -422,6 +425,11 @@ class ClosedLoopSolver:
         v0 = self._driver_value(start)
         if target == v0:
             return start
+        if abs(target - v0) <= 1e3 * self.driver_tol:
+            # the start's own value to rounding: Newton polishes the driver, and may not move (1e-6)
+            Q, it, ok, r = self.newton(start.q[None, :], target, max_jump=1e-6)
+            if ok[0]:
+                return self._solutions(Q, it + start.iterations, r, [0], np.array([target]))[0]
         found = self._continue_to(start.q, v0, target, resolution)
         if isinstance(found, PoseSolution):
             return found
@@ -675,11 +683,11 @@ class ClosedLoopSolver:
         for sol, v, u in zip(sols, requested, reps):
             q, dv = sol.q, sol.driver_value
             shift = v - u
-            if shift != 0.0:
+            if shift != 0.0 and isinstance(self.driver, JointDriver):
                 q = q.copy()
-                if isinstance(self.driver, JointDriver):
-                    q[self.driver.idx_q] += shift
-                dv = None if dv is None else dv + shift
+                q[self.driver.idx_q] += shift
+            if self.circle and dv is not None:
+                dv = unwrapped(dv, v)
             out.append(replace(sol, q=self.limits.normalised(q), driver_value=dv))
         start_assembly = self.assembly_of(start)
         ref = self._reference_pose()
@@ -868,9 +876,12 @@ class ClosedLoopSolver:
     def _correct_together(self, Q0: FloatArray, targets: FloatArray, qa: FloatArray, qb: FloatArray,
                           max_jump: float) -> list[PoseSolution | None]:
         """One batched Newton from the predictions ``Q0`` between the anchor poses ``qa`` and ``qb``:
-        a pose, or None where it did not converge within ``max_jump`` or breaks the chain into a zig-zag."""
+        a pose, or None where it did not converge within ``max_jump``, breaks the chain into a zig-zag, or lies
+        past a joint's limit."""
         Q, it, ok, r = self.newton(Q0, targets, max_jump=max_jump)
         ok = ok & _smooth_chain(self.model, qa, Q, qb, ok)
+        if self.limits:
+            ok &= np.array([self.limits.outside(q) is None for q in Q], dtype=bool)
         good = [m for m in range(len(Q0)) if ok[m]]
         out: list[PoseSolution | None] = [None] * len(Q0)
         for m, s in zip(good, self._solutions(Q, it, r, good, targets, method="continuation")):
@@ -888,6 +899,9 @@ class ClosedLoopSolver:
                 del hist[:-3]
                 continue
             out = self._advance(hist, values[i], 0.0025 * DEG)
+            if out is not None and self.limits.outside(out[0]) is not None:
+                hist.pop()  # reached, but past a joint's limit: no pose there
+                out = None
             if out is not None:
                 sols[i] = self._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
                                           method="continuation")[0]
@@ -974,7 +988,8 @@ class ClosedLoopSolver:
             v_new = self._driver_near(q_new, v)
             if target is not None and (v_new - target) * direction >= 0:
                 return WalkEnd("target", float(target), self._bisect_target(q, t, 0.0, ds, target, direction))
-            if not self.circle and (v_new - limit) * direction >= 0:
+            wrapped = self._drv.unit == "rad" and abs(v_new - v) > np.pi  # an atan2 angle that wrapped at +-pi
+            if not self.circle and ((v_new - limit) * direction >= 0 or wrapped):
                 return WalkEnd("range", float(limit))
             if self.circle and (v_new - v_start) * direction >= TURN:
                 return WalkEnd("circle", float(v_start + direction * TURN))

@@ -55,8 +55,16 @@ class SweepResult:
         The folds of the followed branch that the sweep reached, each with the requested
         values past it [SI] (they have no row: the sweep does not change branch).
     start : str or None
-        How the first pose was found: ``'newton'`` (from the start guess) or ``'continuation'``
-        (along the branch of the start guess, where Newton failed).
+        How the first requested value with a row was reached: ``'newton'`` (it is the start
+        configuration's own driver value, assembled there) or ``'continuation'`` (along the branch
+        from the start pose: never a Newton step from elsewhere).
+    assembly : (k,) int array
+        Each row's assembly: +1 the reference configuration's, -1 the other, 0 at a fold
+        (undetermined); see :attr:`~kneeopt.kinematics.results.PoseSolution.assembly`.
+    start_assembly : int or None
+        The start pose's assembly (every row shares it); None where it cannot be told.
+    start_value : float or None
+        The start pose's driver value [SI].
     """
 
     mech: Mechanism
@@ -74,6 +82,9 @@ class SweepResult:
     path: PathResult | None = None
     folds: list[Fold] = field(default_factory=list)
     start: str | None = None
+    assembly: npt.NDArray[np.int_] = field(default_factory=lambda: np.zeros(0, dtype=int))
+    start_assembly: int | None = None
+    start_value: float | None = None
 
     @property
     def infeasible_values(self) -> FloatArray:
@@ -119,7 +130,9 @@ class SweepResult:
 def sweep(mech: Mechanism, driver: str, values: npt.ArrayLike, *, hold: dict[str, float] | None = None,
           q_start: FloatArray | None = None, find_intervals: bool = True,
           progress: Callable[[float], object] | None = None, solver: ClosedLoopSolver | None = None) -> SweepResult:
-    """Solve the mechanism along ``values`` [SI] of ``driver``.
+    """Solve the mechanism along ``values`` [SI] of ``driver``, on the branch of ``q_start`` (default: the
+    reference configuration), every value reached by continuation from it
+    (:meth:`~kneeopt.kinematics.solver.ClosedLoopSolver.track`).
 
     Raises
     ------
@@ -138,8 +151,8 @@ def sweep(mech: Mechanism, driver: str, values: npt.ArrayLike, *, hold: dict[str
     if not ok.any():
         d = cast(Driver, solver.driver)  # a solver along a named driver
         lo, hi = to_display(values_.min(), d.unit), to_display(values_.max(), d.unit)
-        why = "".join(f"; every value lies past the fold at {to_display(f.value, d.unit):.6g} {display_unit(d.unit)} "
-                      f"of the branch of the start pose" for f in path.folds if f.past.size == values_.size)
+        why = "".join(f"; every value lies past {f.describe(f'{to_display(f.value, d.unit):.6g} {display_unit(d.unit)}')} "
+                      f"on the branch of the start pose" for f in path.folds if f.past.size == values_.size)
         raise InfeasiblePoseError(
             f"{mech.source or mech.name}: no real solution for driver '{driver}' anywhere in "
             f"[{lo:g}, {hi:g}] {display_unit(d.unit)}{why}",
@@ -166,4 +179,6 @@ def sweep(mech: Mechanism, driver: str, values: npt.ArrayLike, *, hold: dict[str
                     mech.fixed_link, mech.moving_link, anatomy=mech.anatomy)
     return SweepResult(mech, driver, unit, values_, ok, motion, Q,
                        np.array([s.residual for s in sols]), np.array([s.iterations for s in sols]),
-                       points, probes, [list(iv) for iv in path.intervals], path, list(path.folds), path.start)
+                       points, probes, [list(iv) for iv in path.intervals], path, list(path.folds), path.start,
+                       np.array([0 if s.assembly is None else s.assembly for s in sols], dtype=int), path.assembly,
+                       path.start_value)

@@ -131,7 +131,9 @@ class BranchWalk:
             self._reach(i, v)  # far from the start: follow the curve itself
             return
         out = s._advance(self.history, v, self.min_step)
-        if out is not None and s.limits.outside(out[0]) is None:
+        if out is not None and s.limits.outside(out[0]) is not None:
+            out = None  # reached, but past a joint's limit (the history is reset below)
+        if out is not None:
             self._accept(i, s._solutions(out[0][None, :], np.array([out[1]]), out[2][None, :],
                                          method="continuation")[0])
             return
