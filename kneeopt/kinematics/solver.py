@@ -833,6 +833,10 @@ class ClosedLoopSolver:
         if sa is None or sb is None:
             return  # only a gap between two solved anchors is filled
         inner = list(range(a + 1, b))
+        if values[b] == values[a]:  # one value asked again and again: the anchor's pose
+            for i in inner:
+                sols[i] = replace(sa, q=sa.q.copy(), iterations=0)
+            return
         Q0, span = self._hermite_guesses(values, sols, anchors, k, sa.q, sb.q)
         corrected = self._correct_together(Q0, values[inner], sa.q, sb.q, 0.1 * span + 1e-12)
         for i, s in zip(inner, corrected):
