@@ -273,7 +273,8 @@ def test_limited_cli_prints_one_interval_and_no_contradiction(tmp_path, capsys):
     rows = [ln.split(",") for ln in (out / "sweep.csv").read_text().splitlines() if not ln.startswith("#")]
     first, last = rows[1], rows[-1]
     assert float(first[1]) == -180.0 and float(last[1]) == 180.0
-    assert np.allclose([float(x) for x in first[2:]], [float(x) for x in last[2:]], atol=1e-9)
+    a, b = np.array([float(x) for x in first[2:]]), np.array([float(x) for x in last[2:]])
+    assert abs((a[0] - b[0] + 180.0) % 360.0 - 180.0) < 1e-9 and np.allclose(a[1:], b[1:], atol=1e-9)
 
 
 # ---------------------------------------------------------------- joints' limits whichever coordinate drives
