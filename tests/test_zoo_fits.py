@@ -46,16 +46,17 @@ def test_a_zoo_fit_solves_and_its_fitted_file_moves_as_reported(shared_data, tmp
 
 
 @pytest.mark.shared_data
-def test_the_fitted_sancisi_knee_has_another_branch_through_its_reference_configuration(shared_data, tmp_path):
-    """What ``kneeopt sweep fitted.urdf`` does for the fitted Sancisi knee: from the file's reference configuration
-    (the published pose, which the fitted parameters no longer close) it follows another branch than the fit's,
-    gamma differing by degrees (docs/zoo.md says so); the fit's branch is reached from its sample configurations."""
+def test_the_fitted_sancisi_knee_swept_from_its_reference_configuration_follows_the_fits_branch(shared_data, tmp_path):
+    """What ``kneeopt sweep fitted.urdf`` does for the fitted Sancisi knee: the file's reference configuration (the
+    published pose, which the fitted parameters no longer close) is assembled at its own flexion and every value
+    is reached from there by continuation, on the fit's branch (docs/zoo.md says so). A Newton step from the
+    reference to each value once landed on another branch, gamma differing by degrees."""
     report = kneeopt.solve(ROOT / "problems" / "sancisi2017_walker1988.toml", tmp_path / "out")
     res = report.result
     alpha = res.spec.driver_values()
     own = sweep(load_mechanism(tmp_path / "out" / "fitted.urdf"), "flexion", alpha)
     diff = np.degrees(np.abs(own.motion.grood_suntay()[:, 2] - res.fitted_motion.grood_suntay()[:, 2])).max()
-    assert diff > 1.0
+    assert diff < 1e-6 and own.start_assembly == 1
 
 
 @pytest.mark.shared_data

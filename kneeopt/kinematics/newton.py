@@ -376,7 +376,8 @@ class NewtonSolver:
 
     def _show(self, v: float) -> str:
         unit = self._drv.unit
-        return f"{to_display(v, unit):.6g} {display_unit(unit)}"
+        x = to_display(v, unit)
+        return f"{0.0 if abs(x) < 5e-10 else x:.6g} {display_unit(unit)}"  # rounding off a zero shown as 0
 
 
 def _check_resolution(resolution: float) -> None:

@@ -127,6 +127,11 @@ class BranchWalk:
                                          self.start.iterations if at_start else 0,
                                          "newton" if at_start else "continuation"))
             return
+        if last_q is self.start.q and abs(v - last_v) <= 1e3 * s.driver_tol:
+            near = s._reach(self.start, v)  # the start's own value to rounding: Newton, not allowed to move
+            if isinstance(near, PoseSolution):
+                self._accept(i, near)
+                return
         if last_q is self.start.q and abs(v - last_v) > self.far:
             self._reach(i, v)  # far from the start: follow the curve itself
             return
