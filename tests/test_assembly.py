@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_says
 
 from kneeopt.cli import main
 from kneeopt.errors import InfeasiblePoseError
@@ -247,7 +248,8 @@ def test_limited_interval_is_the_same_from_every_start(limited, start):
         try:
             res = sweep(limited, "acl_femur", values)
         except InfeasiblePoseError as e:  # a single value in the arc that does not close
-            assert len(values) == 1 and "every value lies past the fold at -131.771 deg" in str(e)
+            assert len(values) == 1
+            assert_says(str(e), "every value lies past the fold at -131.771 deg")
             continue
         assert res.intervals == [expected]
         inside = (values >= lo) | (values + 2 * np.pi <= hi)
@@ -263,9 +265,9 @@ def test_limited_cli_prints_one_interval_and_no_contradiction(tmp_path, capsys):
     assert main(["sweep", str(LIMITED), "--driver", "acl_femur", "--start", "-180", "--stop", "180", "--step", "5",
                  "--out", str(out), "--no-figure"]) == 0
     cap = capsys.readouterr()
-    assert "interval(s) [-131.77, 190.92] deg (passing 180 deg" in cap.out
+    assert_says(cap.out, "interval(s) [-131.77, 190.92] deg (passing 180 deg")
     (line,) = cap.err.strip().splitlines()
-    assert line.startswith("7 value(s) past the fold at -131.77 deg: -165, -160, -155, -150, -145, -140, -135")
+    assert_says(line, "7 value(s) past the fold at -131.77 deg: -165, -160, -155, -150, -145, -140, -135")
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["interval_passes_180"] and not summary["whole_circle"]
     assert [e["kind"] for e in summary["interval_ends"]] == ["fold", "fold"]
@@ -289,13 +291,15 @@ def test_hinge_swept_by_flexion_ends_at_the_joints_limit(tmp_path, capsys):
     assert np.all((res.q[:, 0] >= -0.1) & (res.q[:, 0] <= 2.0))
     s = ClosedLoopSolver(mech, "flexion")
     assert s.solve(100 * DEG).q[0] == pytest.approx(100 * DEG, abs=1e-12)
-    with pytest.raises(InfeasiblePoseError, match=r"reached the limit of joint knee at 114.592 deg before 120 deg"):
+    with pytest.raises(InfeasiblePoseError) as e:
         s.solve(120 * DEG)
+    assert_says(str(e.value), "reached the limit of joint knee at 114.592 deg before 120 deg")
     assert main(["sweep", str(HINGE), "--driver", "flexion", "--start", "0", "--stop", "130", "--step", "10",
                  "--out", str(tmp_path / "h"), "--no-figure"]) == 0
     cap = capsys.readouterr()
-    assert "interval(s) [-5.73, 114.59] deg" in cap.out
-    assert cap.err.strip() == "2 value(s) past the limit of joint knee at 114.59 deg: 120, 130"
+    assert_says(cap.out, "interval(s) [-5.73, 114.59] deg")
+    (line,) = cap.err.strip().splitlines()
+    assert_says(line, "2 value(s) past the limit of joint knee at 114.59 deg: 120, 130")
     (past,) = json.loads((tmp_path / "h" / "sweep.json").read_text())["past_fold"]
     assert past["kind"] == "limit" and past["joint"] == "knee"
     assert past["values_deg"] == pytest.approx([120.0, 130.0], abs=1e-12)

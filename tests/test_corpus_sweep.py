@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_says
 
 from kneeopt.cli import main
 
@@ -153,5 +154,5 @@ def test_sweep_corpus(case, tmp_path, capsys):
     assert len(lines) == 1, cap.err
     assert lines[0].startswith("kneeopt sweep: error: ")
     for words in case.expect:
-        assert words in lines[0], lines[0]
+        assert_says(lines[0], words)  # the words, and the numbers to their last digit
     assert not (tmp_path / "out" / "sweep.csv").exists()
