@@ -20,6 +20,7 @@ from .fits import (
     project_onto_plane,
 )
 from .mobility import Mobility, mobility
+from .results import BranchEnd, BranchInterval
 from .screw import (
     LinesPoint,
     ScrewAxes,
@@ -35,8 +36,8 @@ from .sweep import SweepResult, sweep
 from .vector_method import SphericalKneeGeometry, VectorMethodResult, vector_method
 
 __all__ = [
-    "BatchKinematics", "CentreResult", "CircleFit", "ClosedLoopSolver", "CommonRadiusFit", "Fold", "Kinematics",
-    "LinesPoint", "Mobility", "PathResult", "PlaneFit", "PlaneProjection", "PoseSolution", "ScrewAxes", "ScrewAxis",
+    "BatchKinematics", "BranchEnd", "BranchInterval", "CentreResult", "CircleFit", "ClosedLoopSolver",
+    "CommonRadiusFit", "Fold", "Kinematics", "LinesPoint", "Mobility", "PathResult", "PlaneFit", "PlaneProjection", "PoseSolution", "ScrewAxes", "ScrewAxis",
     "SphereFit", "SphericalKneeGeometry", "SweepResult", "VectorMethodResult", "closest_point_to_lines",
     "displacement", "fit_circle", "fit_common_radius", "fit_plane", "fit_sphere", "joint_centre", "mobility",
     "plane_frame", "project_onto_plane", "screw_axis", "successive_screw_axes", "sweep", "vector_method",
