@@ -78,6 +78,7 @@ class CartilageCheck:
     contact_mm: FloatArray  # (n, 2, 3) where on the plateau, tibia frame
     mri_flexion_deg: FloatArray
     mri_distance_mm: FloatArray  # (m, 2)
+    mri_contact_mm: FloatArray  # (m, 2, 3)
     query_ms: float  # per pose, both compartments
     coal_ms: float  # coal's exact mesh distance per pose, both compartments, same poses
     coal_difference_mm: float  # largest |ours - coal| where the sheets are apart (coal's distance > 0)
@@ -137,6 +138,7 @@ class SubjectResult:
     calibration: Calibration
     cartilage: CartilageCheck
     ligaments: LigamentStrains
+    prediction_poses: FloatArray = field(default_factory=lambda: np.zeros((0, 4, 4)))  # the MRI's, (n, 4, 4) [m]
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -280,7 +282,12 @@ def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> Calibration:
     after = mech.display_parameters(names)
     bound = spec.calibration_bound * 1e3
     at_bound = [n for n in names if abs(abs(after[n] - before[n]) - bound) < 1e-3]
-    return Calibration(bound, status, after, before, at_bound, rms_all, folds, mechanism_to_urdf(mech), t_total)
+    source = spec.source.name.replace("--", "- -")  # XML comments may not hold "--"
+    text = mechanism_to_urdf(mech).replace(f'<robot name="{spec.name}_anatomical">', f"<!--\n  The knee of the subject "
+        f"of {source} calibrated against her MRI (all {len(flex)} frames), every geometric parameter within "
+        f"{bound:g} mm of its anatomical value\n  ({spec.name}_anatomical.urdf). Written by kneeopt's subject kind. "
+        f'SI units.\n-->\n<robot name="{spec.name}_calibrated">', 1)
+    return Calibration(bound, status, after, before, at_bound, rms_all, folds, text, t_total)
 
 
 def _check_values(spec: SubjectSpec) -> FloatArray:
@@ -299,7 +306,7 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     t0 = time.perf_counter()
     dist, where = gap.along(poses)
     query_ms = (time.perf_counter() - t0) / max(len(poses), 1) * 1e3
-    mri_dist, _ = gap.along(inp.mri_poses)
+    mri_dist, mri_where = gap.along(inp.mri_poses)
     # coal's exact mesh distance per compartment (0 where the sheets intersect) on every 4th pose: the check
     halves = _compartment_meshes(inp, spec.side)
     sample = np.arange(0, len(poses), 4)
@@ -310,7 +317,7 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     apart = (coal_d > 0) & np.isfinite(ours)
     diff = float(np.max(np.abs(coal_d[apart] - ours[apart]))) * 1e3 if apart.any() else float("nan")
     check = CartilageCheck(np.degrees(np.asarray(res.motion.driver, float)), dist * 1e3, where * 1e3,
-                           np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, query_ms, coal_ms, diff,
+                           np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, mri_where * 1e3, query_ms, coal_ms, diff,
                            np.degrees(res.intervals).tolist())
     return check, res
 
@@ -372,4 +379,4 @@ def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectR
     status = "solved" if pred.unsolved == 0 else f"{pred.unsolved} MRI frame(s) outside the mechanism's flexion range"
     if cal.status != "solved":
         status = f"calibration: {cal.status}"
-    return SubjectResult(status, spec, ana, pred, cal, cart, ligs, timings)
+    return SubjectResult(status, spec, ana, pred, cal, cart, ligs, inp.mri_poses, timings)
