@@ -68,6 +68,16 @@ def turn_and_a_half(out: Path, stdout: str) -> None:
     assert summary(out)["assembly"] == "reference"
 
 
+def rigid(out: Path, stdout: str) -> None:
+    """With tx held, the closures leave the tibia no motion: only the start's own value has a row, and the
+    others are no real solution (not past a fold: there is none)."""
+    s = summary(out)
+    assert s["samples_solved"] == 1 and s["past_fold"] == [] and s["folds_deg"] == []
+    assert s["unsolved_values_deg"] == [-180.0, -90.0, 90.0, 180.0]
+    assert [e["kind"] for e in s["interval_ends"]] == ["rigid", "rigid"]
+    assert "[0.00, 0.00] deg (the closures leave the mechanism no motion from the start pose)" in stdout
+
+
 def planar_down_the_circle(out: Path, stdout: str) -> None:
     head, table = rows(out)
     assert table[:, 1].tolist() == list(np.arange(180.0, -181.0, -45.0))
@@ -114,6 +124,8 @@ CASES = [
         'name="acl_tibia"')), ["--start", "200", "--stop", "200"], ok=turn_and_a_half),
     Case("planar_down_the_circle", PLANAR, ["--driver", "rz", "--start", "180", "--stop", "-180", "--step", "45"],
          ok=planar_down_the_circle),
+    Case("held_until_rigid", PLANAR, ["--driver", "rz", "--set", "tx=0", "--start", "-180", "--stop", "180",
+                                      "--step", "90"], ok=rigid),
     Case("zero_step", FOUR_BAR, ["--step", "0"], ("--step must be positive",)),
     Case("nan_start", FOUR_BAR, ["--start", "nan"], ("--start must be a finite number",)),
     Case("unknown_driver", FOUR_BAR, ["--driver", "pcl_femur"], ("pcl_femur", "acl_femur")),

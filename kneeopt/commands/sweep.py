@@ -228,6 +228,8 @@ def _intervals(result: SweepResult, unit: str) -> str:
     text = ", ".join(f"[{to_display(a, unit):.2f}, {to_display(b, unit):.2f}]" for a, b in result.intervals)
     text += f" {display_unit(unit)}"
     branch = None if result.path is None else result.path.branch
+    if branch is not None and branch.lo.kind == "rigid":
+        return text + " (the closures leave the mechanism no motion from the start pose)"
     if branch is not None and branch.whole_circle:
         return text + " (the whole circle: -180 and 180 deg are one pose)"
     if branch is not None and branch.circle and (branch.hi.value > np.pi or branch.lo.value < -np.pi):

@@ -114,8 +114,12 @@ class IntervalSolver(ContinuationSolver):
         return BranchInterval(lo, hi, self.circle)
 
     def branch_end(self, q: FloatArray, v: float, direction: int, resolution: float = 0.01 * DEG) -> BranchEnd:
-        """The end in ``direction`` (+1 or -1) of the branch through the solution ``q`` (driver value ``v``)."""
-        if self._curve_nullity(q) != 1:
+        """The end in ``direction`` (+1 or -1) of the branch through the solution ``q`` (driver value ``v``):
+        ``q`` itself, of kind ``'rigid'``, where the closures alone leave no motion."""
+        nullity = self._curve_nullity(q)
+        if nullity == 0:
+            return BranchEnd(float(v), "rigid")
+        if nullity != 1:
             # the closures leave more (or less) than a curve: march along the driver instead
             return self._walk_steps(q, v, direction, None, resolution).branch_end()
         return self._walk_arclength(q, v, direction).branch_end()

@@ -23,7 +23,7 @@ BoolArray: TypeAlias = npt.NDArray[np.bool_]
 
 #: how a branch ends: where the driver turns back, where a joint meets its <limit>, at the end of
 #: the driver's range, or nowhere (an angle driver that goes round the whole circle)
-EndKind: TypeAlias = Literal["fold", "limit", "range", "circle", "stalled"]
+EndKind: TypeAlias = Literal["fold", "limit", "range", "circle", "stalled", "rigid"]
 
 
 @dataclass(frozen=True)
@@ -67,10 +67,11 @@ class BranchEnd:
     value : float
         Driver value [SI] of the end (for an angle driver that wraps, counted continuously from
         the start pose: 190 deg is 10 deg past 180 deg).
-    kind : {'fold', 'limit', 'range', 'circle', 'stalled'}
+    kind : {'fold', 'limit', 'range', 'circle', 'stalled', 'rigid'}
         A fold (the branch turns back), the ``<limit>`` of joint ``joint``, the end of the
-        driver's range, no end (the branch goes round the whole circle), or where the
-        continuation could not go on (``stalled``).
+        driver's range, no end (the branch goes round the whole circle), where the
+        continuation could not go on (``stalled``), or the start pose itself where the closures
+        alone leave no motion (``rigid``: e.g. every coordinate held but the driver's).
     joint : str or None
         The joint whose limit ends the branch (``kind == 'limit'``).
     """
