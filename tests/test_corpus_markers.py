@@ -324,7 +324,7 @@ def gap(which: str, frame: int, label: str):
     return lambda: trc(which, P=Q)
 
 
-solve_case("trial_one_frame_a_thousand_times_off", "trial.trc", "RMS", walk=glitch("walk", 3, 1000.0))
+solve_case("trial_one_frame_a_thousand_times_off", "trial.trc", "frame 4", "damaged sample", walk=glitch("walk", 3, 1000.0))
 
 # ---------------------------------------------------------------- marker sets
 solve_case("marker_set_absent_landmark", "static.trc", "medial_epicondyle", "RMKN2",

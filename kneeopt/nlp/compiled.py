@@ -81,16 +81,20 @@ def compiled_functions(functions: Sequence[ca.Function], name: str) -> tuple[lis
         cc = compiler()
         if cc is None:
             return None, "no C compiler found ($CC, cc, gcc, clang)"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-            c_file = Path(tmp) / f"{name}.c"
-            c_file.write_text(src)
-            lib = Path(tmp) / path.name
-            run = subprocess.run([cc, *FLAGS, "-o", str(lib), str(c_file), "-lm"], capture_output=True, text=True)
-            if run.returncode != 0 or not lib.is_file():
-                words = " ".join((run.stderr or run.stdout).split())[:300]
-                return None, f"{Path(cc).name} failed on {name}.c: {words}"
-            os.replace(lib, path)
+        from ..files import atomic_write_text
+
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+                c_file = atomic_write_text(Path(tmp) / f"{name}.c", src)
+                lib = Path(tmp) / path.name
+                run = subprocess.run([cc, *FLAGS, "-o", str(lib), str(c_file), "-lm"], capture_output=True, text=True)
+                if run.returncode != 0 or not lib.is_file():
+                    words = " ".join((run.stderr or run.stdout).split())[:300]
+                    return None, f"{Path(cc).name} failed on {name}.c: {words}"
+                os.replace(lib, path)
+        except OSError as exc:  # a cache folder that cannot be written: evaluate without the library
+            return None, f"cannot write the cache folder {path.parent} ({exc.strerror or exc})"
     try:
         _LOADED[path] = [ca.external(fn.name(), str(path)) for fn in functions]
         return _LOADED[path], ""

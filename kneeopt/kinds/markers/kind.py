@@ -31,8 +31,8 @@ from ..settings import solver_options_of
 from .calibrate import Calibration, calibrate
 from .checks import (
     check_cluster_scale,
-    check_frame_glitches,
     check_fit,
+    check_frame_glitches,
     check_not_all_short,
     check_trial_span,
     frame_range,
