@@ -1,42 +1,56 @@
-"""Mutation score of kneeopt's core: how many plausible one-line bugs fail a test.
+"""Mutation score of kneeopt: how many plausible one-line bugs fail a test.
 
-Runs cosmic-ray (``pip install -e ".[mutation]"``) over the core modules, each with the
-tests that target it, on a copy of the tree in a temporary folder (the working tree is
-never mutated), and prints the score killed / (killed + survived + timeouts) with the
-surviving mutants (file:line and diff).
+Mutates a copy of the tree in a temporary folder (the working tree is never mutated) with
+cosmic-ray's operators (``pip install -e ".[mutation]"``), over every module of the package,
+and prints the score killed / (killed + survived + timeouts) with the surviving mutants
+(file:line and diff).
 
-    python benchmarks/mutation.py                       # the working tree, seeded sample of 200
-    python benchmarks/mutation.py --rev a196f88         # the tree of a commit (e.g. before a change)
-    python benchmarks/mutation.py --sample 0            # every plausible mutant (long)
-    python benchmarks/mutation.py --modules closures drivers --jobs 2
+    python benchmarks/mutation.py --sample 40 --seed 0      # a seeded sample over the whole package
+    python benchmarks/mutation.py --map-tests tests/test_closures.py tests/test_coupling.py
+    python benchmarks/mutation.py --map-tests all --build-map   # the full map: one suite run (long)
+    python benchmarks/mutation.py --rev a196f88                 # the tree of a commit (its own tests)
+    python benchmarks/mutation.py --modules kinematics/closures --sample 0 --jobs 2
 
-With ``--rev`` the copy, tests included, is that commit's tree; targeted test files it does
-not have are left out of its runs. Each mutant runs its module's tests with ``pytest -x``
-and a timeout (``--timeout``, 60 s); a mutant that makes them hang counts as a timeout,
-which the score does not count as killed. Set ``KNEEOPT_SHARED_DATA`` as for the suite.
+Which tests judge a mutant comes from what the tests execute, not from a list kept by hand:
+a *coverage map* records, for every line of ``kneeopt/``, the tests (pytest node ids) that
+executed it, with each test's outcome and duration. A mutant runs the tests that execute its
+line (fastest first, ``pytest -x``) and is killed when any of them fails. A line outside every
+function (a module constant, a default in a class body) runs at import, before any test, so
+its mutants run every mapped test that executes the module. A mutant whose line no mapped test
+executes is *not covered*: with the full map (``--map-tests all``) it is a survivor and counted
+as one; with a map of some test files only, it is listed apart, as the map cannot say whether
+the rest of the suite runs it. Code that the tests run only in a child process (a CLI run with
+``subprocess``, the OpenSim worker) is not in the map.
 
-Scope (``CORE`` below): closures, drivers, the geometry (``kneeopt/geometry``: rotations, transforms, Grood-Suntay), the
-NLP terms and expressions, the solver's guards (Newton's jump and divergence tests, the
-continuation's step limit, the zig-zag test), the multi-start's choice and the loader's
-refusals. Only *plausible* operators are used (``PLAUSIBLE``: + - * / swapped, comparisons
-flipped or loosened, a sign dropped, a condition negated, True/False, and/or, a number
-moved by one, a loop skipped, break/continue); operators that write code nobody would
+The map costs one run of its test files under coverage (the whole suite: about 40 min on 2
+cores, and more under coverage). It is built once and cached in ``.mutation-map/``, keyed by
+the contents of ``kneeopt/`` and ``tests/`` and the test files mapped; ``--build-map`` builds it
+anew. Tests that fail or are skipped in the map's run judge no mutant.
+
+Each mutant's tests run with a timeout of ``--timeout`` seconds plus three times their duration
+in the map's run; a mutant that makes them hang counts as a timeout, which the score does not
+count as killed. Only *plausible* operators are used (``PLAUSIBLE``: + - * / swapped,
+comparisons flipped or loosened, a sign dropped, a condition negated, True/False, and/or, a
+number moved by one, a loop skipped, break/continue); operators that write code nobody would
 write (bit shifts, ``is`` for ``<``, ``~x``) are left out, as they only inflate the score.
 
-The sample is drawn per module with ``--seed``, in proportion to its number of mutants,
-from the mutants sorted by file, position and operator, so that two trees with the same
-core code get the same sample (a module whose code changed gets a different one). ``EQUIVALENT`` lists mutants judged unable to change
-behaviour, with the reason; they are reported apart and left out of the score.
+The sample (``--sample``, ``--seed``) takes the mutants with the smallest keys, a mutant's key
+being a hash of the seed, its file, the text of its line and its operator, so two trees with
+the same code get the same sample, and a change in one module changes only that module's
+mutants. ``EQUIVALENT`` lists mutants judged unable to change behaviour, with the reason; they
+are reported apart and left out of the score. Set ``KNEEOPT_SHARED_DATA`` as for the suite.
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import difflib
+import hashlib
 import json
 import math
 import os
-import random
+import queue
 import re
 import shutil
 import subprocess
@@ -44,35 +58,15 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-# name: (module path, functions to mutate (None: the whole module), targeted tests)
-CORE = {
-    "closures": ("kneeopt/kinematics/closures.py", None,
-                 ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
-    "drivers": ("kneeopt/kinematics/drivers.py", None,
-                ["tests/test_closures.py", "tests/test_kinematics_values.py"]),
-    "rotations": ("kneeopt/geometry/rotations.py", None,
-                  ["tests/test_geometry.py", "tests/test_geometry_values.py"]),
-    "transforms": ("kneeopt/geometry/transforms.py", None,
-                   ["tests/test_geometry.py", "tests/test_geometry_values.py"]),
-    "grood_suntay": ("kneeopt/geometry/grood_suntay.py", None,
-                     ["tests/test_geometry.py", "tests/test_geometry_values.py", "tests/test_anatomy.py"]),
-    "terms": ("kneeopt/nlp/terms.py", None,
-              ["tests/test_nlp_terms.py", "tests/test_nlp_values.py"]),
-    "expressions": ("kneeopt/nlp/expressions.py", None,
-                    ["tests/test_nlp_terms.py", "tests/test_twin.py", "tests/test_kinematics_values.py"]),
-    "solver_guards": ("kneeopt/kinematics/solver.py",
-                      ["ClosedLoopSolver.newton", "ClosedLoopSolver._advance", "_smooth_chain",
-                       "ClosedLoopSolver.solve"],
-                      ["tests/test_closures.py", "tests/test_rrpp_model.py", "tests/test_solver_guards.py"]),
-    "multistart": ("kneeopt/nlp/problem.py", ["solve_nlp", "_count_distinct"],
-                   ["tests/test_nlp_problem.py", "tests/test_nlp_values.py"]),
-    "loader": ("kneeopt/model/urdf.py", ["parse_mechanism"],
-               ["tests/test_model.py", "tests/test_loader_refusals.py"]),
-}
+PACKAGE = "kneeopt"
+MAP_DIR = ROOT / ".mutation-map"
+#: environment variable naming the file the coverage-map plugin writes (set only for the map's run)
+MAP_ENV = "KNEEOPT_MUTATION_MAP"
 
 PLAUSIBLE = re.compile(
     r"core/("
@@ -144,11 +138,52 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
 }
 
 
-def _mutated_line(diff: str) -> str:
-    plus = [ln[1:] for ln in (diff or "").splitlines() if ln.startswith("+") and not ln.startswith("+++")]
-    return plus[0].strip() if plus else ""
+# ---------------------------------------------------------------------------- the coverage map's pytest plugin
+class _MapPlugin:
+    """Records, per test, the lines of ``kneeopt/`` it executes (a coverage context per node id),
+    its outcome and its duration; writes them as JSON at the end of the session."""
+
+    def __init__(self, out: Path, tree: Path) -> None:
+        import coverage
+
+        self.out, self.tree = out, tree
+        self.cov = coverage.Coverage(data_file=None, source=[str(tree / PACKAGE)], branch=False)
+        self.outcomes: dict[str, str] = {}
+        self.durations: dict[str, float] = {}
+        self.cov.start()
+
+    def pytest_runtest_protocol(self, item, nextitem):  # noqa: ARG002 (pytest's hook signature)
+        self.cov.switch_context(item.nodeid)
+        self.durations.setdefault(item.nodeid, 0.0)
+
+    def pytest_runtest_logreport(self, report) -> None:
+        self.durations[report.nodeid] = self.durations.get(report.nodeid, 0.0) + report.duration
+        if report.failed:
+            self.outcomes[report.nodeid] = "failed"
+        elif report.skipped:
+            self.outcomes.setdefault(report.nodeid, "skipped")
+        elif report.when == "call":
+            self.outcomes.setdefault(report.nodeid, "passed")
+
+    def pytest_sessionfinish(self, session) -> None:  # noqa: ARG002
+        self.cov.stop()
+        data = self.cov.get_data()
+        lines: dict[str, dict[str, list[str]]] = {}
+        for f in data.measured_files():
+            rel = Path(f).resolve().relative_to(self.tree.resolve()).as_posix()
+            by_line = data.contexts_by_lineno(f)
+            lines[rel] = {str(ln): sorted(c for c in ctxs if c) for ln, ctxs in by_line.items()}
+        self.out.write_text(json.dumps({"outcomes": self.outcomes, "durations": self.durations, "lines": lines}))
 
 
+def pytest_configure(config) -> None:
+    """Registers :class:`_MapPlugin` when this module is loaded with ``-p mutation`` for the map's run."""
+    out = os.environ.get(MAP_ENV)
+    if out:
+        config.pluginmanager.register(_MapPlugin(Path(out), Path.cwd()), "kneeopt-mutation-map")
+
+
+# ---------------------------------------------------------------------------- trees and hashes
 def _sh(cmd, cwd, env=None, timeout=None, check=True):
     p = subprocess.run(cmd, cwd=cwd, env=env, timeout=timeout, capture_output=True, text=True)
     if check and p.returncode != 0:
@@ -171,235 +206,361 @@ def copy_tree(dest: Path, rev: str | None) -> None:
             shutil.copy2(src, dest / f)
 
 
-def function_lines(path: Path, names) -> list[tuple[int, int]]:
-    """Line ranges of the named functions (``Class.method`` or ``function``) of a module."""
-    tree = ast.parse(path.read_text())
-    found = {}
-    for node in tree.body:
-        if isinstance(node, ast.FunctionDef):
-            found[node.name] = (node.lineno, node.end_lineno)
-        elif isinstance(node, ast.ClassDef):
-            for sub in node.body:
-                if isinstance(sub, ast.FunctionDef):
-                    found[f"{node.name}.{sub.name}"] = (sub.lineno, sub.end_lineno)
-    missing = [n for n in names if n not in found]
-    if missing:
-        sys.exit(f"mutation: {path}: no function {', '.join(missing)}")
-    return [found[n] for n in names]
+def tree_key(tree: Path, map_tests: list[str]) -> str:
+    """Hash of the contents of ``kneeopt/`` and ``tests/`` in ``tree`` and of the test files mapped."""
+    h = hashlib.sha256(" ".join(map_tests).encode())
+    for top in (PACKAGE, "tests"):
+        for p in sorted((tree / top).rglob("*")):
+            if p.is_file() and "__pycache__" not in p.parts:
+                h.update(p.relative_to(tree).as_posix().encode())
+                h.update(hashlib.sha256(p.read_bytes()).digest())
+    return h.hexdigest()[:20]
 
 
 def test_env(tree: Path) -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = os.pathsep.join([str(tree), str(tree / "benchmarks")]
+                                        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     if "KNEEOPT_SHARED_DATA" not in env and (ROOT.parent / "shared" / "data").is_dir():
         env["KNEEOPT_SHARED_DATA"] = str(ROOT.parent / "shared" / "data")
     env["MPLBACKEND"] = "Agg"
     env.setdefault("OMP_NUM_THREADS", "1")  # one core per mutant run
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env.pop(MAP_ENV, None)
     return env
 
 
-def test_command(tests) -> str:
-    return (f"{sys.executable} -m pytest -x -q -p no:cacheprovider --hypothesis-seed=0 "
-            f"-o addopts='' {' '.join(tests)}")
+PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--hypothesis-seed=0", "-o", "addopts="]
 
 
-def candidates(tree: Path, name: str, timeout: float):
-    """Create the cosmic-ray session of one module in ``tree``; return (config, db, plausible specs)."""
-    from cosmic_ray.work_db import WorkDB, use_db
+# ---------------------------------------------------------------------------- the map
+@dataclass
+class CoverageMap:
+    """Which tests (node ids) execute each line of the package, and each test's outcome and duration [s]."""
 
-    path, funcs, tests = CORE[name]
-    tests = [t for t in tests if (tree / t).exists()]
-    cfg = tree / f"cr-{name}.toml"
-    db = tree / f"cr-{name}.sqlite"
-    cfg.write_text(
-        "[cosmic-ray]\n"
-        f'module-path = "{path}"\n'
-        f"timeout = {timeout}\n"
-        "excluded-modules = []\n"
-        f'test-command = "{test_command(tests)}"\n'
-        "[cosmic-ray.distributor]\n"
-        'name = "local"\n'
-    )
-    _sh(["cosmic-ray", "init", cfg.name, db.name], tree)
-    ranges = function_lines(tree / path, funcs) if funcs else None
-    keep = []
-    with use_db(str(db), WorkDB.Mode.open) as wdb:
-        for item in wdb.work_items:
-            m = item.mutations[0]
-            line = m.start_pos[0]
-            if not PLAUSIBLE.match(m.operator_name):
-                continue
-            if ranges is not None and not any(a <= line <= b for a, b in ranges):
-                continue
-            keep.append((str(m.module_path), m.start_pos, m.end_pos, m.operator_name, m.occurrence, item.job_id))
-    keep.sort()
-    return cfg, db, tests, keep
+    lines: dict[str, dict[int, list[str]]]
+    outcomes: dict[str, str]
+    durations: dict[str, float]
+    tests: list[str]
+    full: bool
+
+    def passing(self, ids: Iterable[str]) -> list[str]:
+        """The tests of ``ids`` that passed in the map's run, fastest first."""
+        ok = {i for i in ids if self.outcomes.get(i) == "passed"}
+        return sorted(ok, key=lambda i: (self.durations.get(i, 0.0), i))
+
+    def module_tests(self, path: str) -> set[str]:
+        return {t for ts in self.lines.get(path, {}).values() for t in ts}
 
 
-def restrict(db: Path, chosen_jobs: set) -> None:
-    """Mark every work item of the session outside ``chosen_jobs`` as skipped."""
-    from cosmic_ray.work_db import WorkDB, use_db
-    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+def resolve_map_tests(tree: Path, names: list[str]) -> list[str]:
+    if names == ["all"]:
+        return sorted(p.relative_to(tree).as_posix() for p in (tree / "tests").glob("test_*.py"))
+    missing = [n for n in names if not (tree / n).is_file()]
+    if missing:
+        sys.exit(f"mutation: no test file {', '.join(missing)} in the tree")
+    return sorted(names)
 
-    with use_db(str(db), WorkDB.Mode.open) as wdb:
-        skip = [it.job_id for it in wdb.work_items if it.job_id not in chosen_jobs]
-        wdb.set_multiple_results(skip, WorkResult(worker_outcome=WorkerOutcome.SKIPPED))
+
+def load_or_build_map(tree: Path, map_tests: list[str], full: bool, rebuild: bool) -> tuple[CoverageMap, float]:
+    """The cached map of ``tree`` for ``map_tests``, or a new one (one run of those tests under coverage).
+
+    Returns the map and the seconds spent building it (0 when cached)."""
+    MAP_DIR.mkdir(exist_ok=True)
+    cache = MAP_DIR / f"map-{tree_key(tree, map_tests)}.json"
+    spent = 0.0
+    if rebuild or not cache.is_file():
+        t0 = time.perf_counter()
+        print(f"mutation: building the coverage map from {len(map_tests)} test file(s) (cached in {cache})",
+              flush=True)
+        env = test_env(tree)
+        tmp = cache.with_suffix(".part")
+        env[MAP_ENV] = str(tmp)
+        p = subprocess.run(PYTEST + ["-p", "mutation", *map_tests], cwd=tree, env=env, capture_output=True, text=True)
+        if not tmp.is_file():
+            sys.exit(f"mutation: the map's test run wrote no map (exit {p.returncode}):\n{p.stdout[-3000:]}"
+                     f"{p.stderr[-3000:]}")
+        tmp.replace(cache)
+        spent = time.perf_counter() - t0
+    raw = json.loads(cache.read_text())
+    lines = {f: {int(k): v for k, v in d.items()} for f, d in raw["lines"].items()}
+    cmap = CoverageMap(lines, raw["outcomes"], raw["durations"], map_tests, full)
+    bad = sorted(t for t, o in cmap.outcomes.items() if o == "failed")
+    if bad:
+        print(f"mutation: {len(bad)} test(s) fail without any mutant and judge none: {', '.join(bad[:10])}"
+              f"{' ...' if len(bad) > 10 else ''}")
+    return cmap, spent
 
 
-def results(db: Path):
-    from cosmic_ray.work_db import WorkDB, use_db
-    from cosmic_ray.work_item import WorkerOutcome
+# ---------------------------------------------------------------------------- mutants
+@dataclass
+class Mutant:
+    path: str  # relative to the tree
+    line: int
+    operator: str
+    occurrence: int
+    source: str  # the line, stripped
+    key: str = ""
+    mutated: str = ""
+    diff: str = ""
+    tests: list[str] = field(default_factory=list)
+    note: str = ""
 
-    out = []
-    with use_db(str(db), WorkDB.Mode.open) as wdb:
-        for item, res in wdb.completed_work_items:
-            if res.worker_outcome == WorkerOutcome.SKIPPED:
-                continue
-            out.append((item.mutations[0], res))
+
+def plausible_operators():
+    import cosmic_ray.plugins
+
+    for name in cosmic_ray.plugins.operator_names():
+        if PLAUSIBLE.match(name):
+            cls = cosmic_ray.plugins.get_operator(name)
+            if not cls.arguments():
+                yield name, cls()
+
+
+def module_files(tree: Path, patterns: list[str]) -> list[str]:
+    files = sorted(p.relative_to(tree).as_posix() for p in (tree / PACKAGE).rglob("*.py"))
+    if patterns:
+        files = [f for f in files if any(pat in f for pat in patterns)]
+    return files
+
+
+def enumerate_mutants(tree: Path, rel: str, seed: int, operators) -> list[Mutant]:
+    """Every plausible mutant of one module, each with its sampling key."""
+    from cosmic_ray.ast import ast_nodes, get_ast_from_path
+
+    src = (tree / rel).read_text().splitlines()
+    module_ast = get_ast_from_path(tree / rel)
+    out: list[Mutant] = []
+    seen: dict[tuple[str, str], int] = {}
+    nodes = list(ast_nodes(module_ast))
+    for name, op in operators:
+        occurrence = 0
+        for node in nodes:
+            for start, _end in op.mutation_positions(node):
+                line = start[0]
+                text = src[line - 1].strip() if line <= len(src) else ""
+                k = seen.get((name, text), 0)
+                seen[(name, text)] = k + 1
+                key = hashlib.sha256(f"{seed}:{rel}:{text}:{name}:{k}".encode()).hexdigest()
+                out.append(Mutant(rel, line, name, occurrence, text, key))
+                occurrence += 1
     return out
 
 
+def function_body_lines(path: Path) -> set[int]:
+    """Lines inside a function body (run by the tests that call it, not at import)."""
+    inside: set[int] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            body = node.body if isinstance(node.body, list) else [node.body]
+            for stmt in body:
+                inside.update(range(stmt.lineno, (stmt.end_lineno or stmt.lineno) + 1))
+    return inside
+
+
+def judges(cmap: CoverageMap, tree: Path, m: Mutant, body_cache: dict[str, set[int]]) -> list[str]:
+    """The passing mapped tests that execute the mutant's line (every test of the module for an import-time line)."""
+    if m.path not in body_cache:
+        body_cache[m.path] = function_body_lines(tree / m.path)
+    if m.line in body_cache[m.path]:
+        return cmap.passing(cmap.lines.get(m.path, {}).get(m.line, []))
+    return cmap.passing(cmap.module_tests(m.path))
+
+
+def mutated_source(tree: Path, m: Mutant, operators: dict) -> str | None:
+    from cosmic_ray.mutating import mutate_code
+
+    original = (tree / m.path).read_text()
+    code = mutate_code(original, operators[m.operator], m.occurrence)
+    if code is None:
+        return None
+    diff = [ln for ln in difflib.unified_diff(original.splitlines(), code.splitlines(), lineterm="", n=0)
+            if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
+    m.diff = "\n".join(diff)
+    plus = [ln[1:] for ln in diff if ln.startswith("+")]
+    m.mutated = plus[0].strip() if plus else ""
+    return code
+
+
+def run_mutant(tree: Path, m: Mutant, code: str, slack: float, cmap: CoverageMap) -> str:
+    """'killed', 'survived', 'timeout' or 'incompetent' (the mutant does not compile, or no test ran)."""
+    try:
+        compile(code, m.path, "exec")
+    except SyntaxError as exc:
+        m.note = f"does not compile: {exc}"
+        return "incompetent"
+    target = tree / m.path
+    original = target.read_text()
+    limit = slack + 3.0 * sum(cmap.durations.get(t, 0.0) for t in m.tests)
+    try:
+        target.write_text(code)
+        try:
+            p = subprocess.run(PYTEST + ["-x", *m.tests], cwd=tree, env=test_env(tree), capture_output=True,
+                               text=True, timeout=limit)
+        except subprocess.TimeoutExpired:
+            return "timeout"
+    finally:
+        target.write_text(original)
+    if p.returncode == 0:
+        return "survived"
+    if p.returncode in (1, 2, 3):  # a test failed, a test module no longer imports, or pytest itself broke
+        return "killed"
+    m.note = f"pytest exit {p.returncode}: {(p.stdout + p.stderr).strip()[-300:]}"
+    return "incompetent"
+
+
+# ---------------------------------------------------------------------------- main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sample", type=int, default=200, help="mutants to run, drawn per module (0: all)")
+    ap.add_argument("--sample", type=int, default=200, help="mutants to run, over the whole package (0: all)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--modules", nargs="*", default=list(CORE), choices=list(CORE))
+    ap.add_argument("--modules", nargs="*", default=[],
+                    help="only modules whose path contains one of these (default: every module of kneeopt/)")
+    ap.add_argument("--map-tests", nargs="+", default=["all"],
+                    help="test files the coverage map is built from ('all': every tests/test_*.py, the full map)")
+    ap.add_argument("--build-map", action="store_true", help="build the coverage map anew even when cached")
     ap.add_argument("--rev", default=None, help="mutate the tree of this commit instead of the working tree")
-    ap.add_argument("--timeout", type=float, default=60.0, help="per-mutant test timeout [s]")
+    ap.add_argument("--timeout", type=float, default=60.0,
+                    help="per-mutant slack [s] added to three times its tests' duration in the map's run")
     ap.add_argument("--jobs", type=int, default=1, help="mutants run at once (one tree copy each)")
     ap.add_argument("--json", default=None, help="write the results to this file")
     ap.add_argument("--keep", action="store_true", help="keep the temporary trees")
     args = ap.parse_args(argv)
     try:
         import cosmic_ray  # noqa: F401
+        import coverage  # noqa: F401
     except ImportError:
-        sys.exit('mutation: cosmic-ray is not installed; pip install -e ".[mutation]"')
+        sys.exit('mutation: cosmic-ray and coverage are not installed; pip install -e ".[mutation]"')
 
     t0 = time.perf_counter()
     work = Path(tempfile.mkdtemp(prefix="kneeopt-mutation-"))
     trees = [work / f"tree{j}" for j in range(max(1, args.jobs))]
     for t in trees:
         copy_tree(t, args.rev)
+    for t in trees:  # the map plugin and the script of this run, whatever the tree's own benchmarks hold
+        (t / "benchmarks").mkdir(exist_ok=True)
+        shutil.copy2(Path(__file__), t / "benchmarks" / "mutation.py")
     env = test_env(trees[0])
     where = _sh([sys.executable, "-c", "import kneeopt; print(kneeopt.__file__)"], trees[0], env).stdout.strip()
     if not where.startswith(str(trees[0])):
         sys.exit(f"mutation: the tests would import kneeopt from {where}, not from the copy")
     label = args.rev or "working tree"
-    print(f"mutation: cosmic-ray over {label}, copies in {work}")
+    print(f"mutation: over {label}, copies in {work}", flush=True)
 
-    # candidates and the sample, from the first copy (the others hold the same code)
-    per_module = {}
-    for name in args.modules:
-        cfg, db, tests, keep = candidates(trees[0], name, args.timeout)
-        if not tests:
-            sys.exit(f"mutation: no test file of {name} exists in {label}")
-        per_module[name] = (tests, keep)
-        # baseline: the targeted tests pass on the unmutated copy
-        p = subprocess.run(test_command(tests), shell=True, cwd=trees[0], env=env, capture_output=True, text=True)
-        if p.returncode != 0:
-            sys.exit(f"mutation: the targeted tests of {name} fail before any mutation:\n{p.stdout[-3000:]}")
-    total = sum(len(k) for _, k in per_module.values())
-    chosen = {}
-    for name, (_, keep) in per_module.items():
-        n = len(keep) if args.sample <= 0 or args.sample >= total else max(1, round(args.sample * len(keep) / total))
-        rng = random.Random(f"{args.seed}:{name}")  # one stream per module: a change elsewhere leaves its sample alone
-        idx = sorted(rng.sample(range(len(keep)), min(n, len(keep))))
-        chosen[name] = [keep[i] for i in idx]
-    print(f"mutation: {total} plausible mutants in {len(per_module)} modules; sample of "
-          f"{sum(len(c) for c in chosen.values())} (seed {args.seed})")
+    map_tests = resolve_map_tests(trees[0], args.map_tests)
+    full = args.map_tests == ["all"]
+    cmap, map_s = load_or_build_map(trees[0], map_tests, full, args.build_map)
+    if map_s:
+        print(f"mutation: coverage map built in {map_s:.0f} s", flush=True)
 
-    # split each module's sample among the copies; each copy gets its own sessions
-    sessions = [[] for _ in trees]
-    for name in args.modules:
-        specs = chosen[name]
-        for j, t in enumerate(trees):
-            part = specs[j::len(trees)]
-            if not part:
-                continue
-            if j == 0:
-                cfg, db = t / f"cr-{name}.toml", t / f"cr-{name}.sqlite"
-                keyed = {(s[0], s[3], s[4]): s[5] for s in part}
-                restrict(db, set(keyed.values()))
-            else:
-                cfg, db, _, keep = candidates(t, name, args.timeout)
-                want = {(s[0], s[3], s[4]) for s in part}
-                restrict(db, {k[5] for k in keep if (k[0], k[3], k[4]) in want})
-            sessions[j].append((name, cfg, db))
+    operators = list(plausible_operators())
+    ops = dict(operators)
+    everything: list[Mutant] = []
+    for rel in module_files(trees[0], args.modules):
+        everything.extend(enumerate_mutants(trees[0], rel, args.seed, operators))
+    everything.sort(key=lambda m: m.key)
+    chosen = everything if args.sample <= 0 else everything[: args.sample]
+    chosen.sort(key=lambda m: (m.path, m.line, m.operator, m.occurrence))
+    print(f"mutation: {len(everything)} plausible mutants in {len(module_files(trees[0], args.modules))} modules; "
+          f"sample of {len(chosen)} (seed {args.seed}); map of {len(map_tests)} test file(s)"
+          f"{' (the whole suite)' if full else ': ' + ' '.join(map_tests)}", flush=True)
 
-    def run_copy(j):
-        for _name, cfg, db in sessions[j]:
-            subprocess.run(["cosmic-ray", "exec", cfg.name, db.name], cwd=trees[j], env=test_env(trees[j]),
-                           capture_output=True, text=True)
+    outcome: dict[int, str] = {}
+    equivalent: dict[int, str] = {}
+    todo: queue.Queue[int] = queue.Queue()
+    body_cache: dict[str, set[int]] = {}
+    codes: dict[int, str] = {}
+    for i, m in enumerate(chosen):
+        code = mutated_source(trees[0], m, ops)
+        if code is None:
+            outcome[i] = "incompetent"
+            continue
+        eq = EQUIVALENT.get((m.path, m.source, m.mutated))
+        if eq:
+            equivalent[i] = eq
+            continue
+        m.tests = judges(cmap, trees[0], m, body_cache)
+        if not m.tests:
+            outcome[i] = "uncovered"
+            continue
+        codes[i] = code
+        todo.put(i)
 
-    threads = [threading.Thread(target=run_copy, args=(j,)) for j in range(len(trees))]
+    lock = threading.Lock()
+
+    def worker(tree: Path) -> None:
+        while True:
+            try:
+                i = todo.get_nowait()
+            except queue.Empty:
+                return
+            res = run_mutant(tree, chosen[i], codes[i], args.timeout, cmap)
+            with lock:
+                outcome[i] = res
+                m = chosen[i]
+                print(f"  {res:11s} {m.path}:{m.line}  {m.mutated[:90]}  ({len(m.tests)} tests)", flush=True)
+
+    threads = [threading.Thread(target=worker, args=(t,)) for t in trees]
     for th in threads:
         th.start()
     for th in threads:
         th.join()
 
-    rows, survivors, equivalent, report = [], [], [], {"rev": label, "seed": args.seed, "modules": {}}
-    tot = {"killed": 0, "survived": 0, "timeout": 0, "incompetent": 0, "equivalent": 0}
-    for name in args.modules:
-        c = dict.fromkeys(tot, 0)
-        for j in range(len(trees)):
-            for nm, _cfg, db in sessions[j]:
-                if nm != name:
-                    continue
-                src = (trees[j] / CORE[name][0]).read_text().splitlines()
-                for m, res in results(db):
-                    line = m.start_pos[0]
-                    text = src[line - 1].strip()
-                    eq = EQUIVALENT.get((CORE[name][0], text, _mutated_line(res.diff)))
-                    if eq:
-                        c["equivalent"] += 1
-                        equivalent.append({"file": CORE[name][0], "line": line, "mutant": _mutated_line(res.diff),
-                                           "reason": eq})
-                        continue
-                    if res.test_outcome is None or res.test_outcome == "incompetent":
-                        c["incompetent"] += 1
-                    elif res.test_outcome == "survived":
-                        c["survived"] += 1
-                        survivors.append({"module": name, "file": CORE[name][0], "line": line, "timeout": False,
-                                          "operator": m.operator_name, "source": text, "diff": res.diff or ""})
-                    elif (res.output or "").strip() == "timeout":
-                        c["timeout"] += 1
-                        survivors.append({"module": name, "file": CORE[name][0], "line": line, "timeout": True,
-                                          "operator": m.operator_name, "source": text, "diff": res.diff or ""})
-                    else:
-                        c["killed"] += 1
+    kinds = ["killed", "survived", "timeout", "uncovered", "incompetent"]
+    per: dict[str, dict[str, int]] = {}
+    for i, m in enumerate(chosen):
+        c = per.setdefault(m.path, dict.fromkeys(kinds + ["equivalent"], 0))
+        c["equivalent" if i in equivalent else outcome[i]] += 1
+    tot = dict.fromkeys(kinds + ["equivalent"], 0)
+    for c in per.values():
         for k in tot:
             tot[k] += c[k]
-        scored = c["killed"] + c["survived"] + c["timeout"]
-        rows.append((name, scored, c))
-        report["modules"][name] = c
 
-    def pct(k, n):
+    def scored(c: dict[str, int]) -> int:
+        return c["killed"] + c["survived"] + c["timeout"] + (c["uncovered"] if full else 0)
+
+    def pct(k: int, n: int) -> str:
         return f"{100.0 * k / n:5.1f} %" if n else "   - "
 
-    print(f"\n{'module':15s} {'run':>5s} {'killed':>7s} {'survived':>9s} {'timeout':>8s} {'incomp.':>8s} {'equiv.':>7s}  score")
-    for name, n, c in rows:
-        print(f"{name:15s} {n:5d} {c['killed']:7d} {c['survived']:9d} {c['timeout']:8d} {c['incompetent']:8d} "
-              f"{c['equivalent']:7d}  {pct(c['killed'], n)}")
-    n = tot["killed"] + tot["survived"] + tot["timeout"]
-    print(f"{'total':15s} {n:5d} {tot['killed']:7d} {tot['survived']:9d} {tot['timeout']:8d} {tot['incompetent']:8d} "
-          f"{tot['equivalent']:7d}  {pct(tot['killed'], n)}")
-    print("(score = killed / (killed + survived + timeouts); a timeout is not counted as killed; "
-          "incompetent mutants, which do not import, and those judged equivalent are left out)")
-    if survivors:
-        print(f"\nsurviving and timed-out mutants ({len(survivors)}):")
-        for s in sorted(survivors, key=lambda s: (s["file"], s["line"])):
-            print(f"\n{s['file']}:{s['line']}  {s['operator']}{'  (timeout)' if s['timeout'] else ''}")
-            diff = [ln for ln in s["diff"].splitlines() if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
-            print("\n".join("    " + ln for ln in diff) or "    " + s["source"])
+    head = ["run", "killed", "survived", "timeout", "uncov.", "incomp.", "equiv."]
+    print(f"\n{'module':42s} " + " ".join(f"{h:>8s}" for h in head) + "  score")
+    for path in sorted(per):
+        c = per[path]
+        n = scored(c)
+        vals = [n] + [c[k] for k in kinds] + [c["equivalent"]]
+        print(f"{path[len(PACKAGE) + 1:]:42s} " + " ".join(f"{v:8d}" for v in vals) + f"  {pct(c['killed'], n)}")
+    n = scored(tot)
+    vals = [n] + [tot[k] for k in kinds] + [tot["equivalent"]]
+    print(f"{'total':42s} " + " ".join(f"{v:8d}" for v in vals) + f"  {pct(tot['killed'], n)}")
+    print("(score = killed / (killed + survived + timeouts" + (" + not covered" if full else "") + "); a timeout is "
+          "not counted as killed; mutants that do not compile or run no test (incomp.) and those judged equivalent "
+          "are left out" + ("" if full else "; so are the mutants no test of this map executes (uncov.), as the map "
+                                             "holds only some test files"))
+    if not full and n:
+        covered_or_not = n + tot["uncovered"]
+        print(f"(counting the not-covered mutants as survivors: {tot['killed']} / {covered_or_not} = "
+              f"{pct(tot['killed'], covered_or_not).strip()})")
+    alive = [i for i in range(len(chosen)) if outcome.get(i) in ("survived", "timeout", "uncovered")]
+    if alive:
+        print(f"\nsurviving, timed-out and not-covered mutants ({len(alive)}):")
+        for i in alive:
+            m = chosen[i]
+            print(f"\n{m.path}:{m.line}  {m.operator}  ({outcome[i]}, {len(m.tests)} tests)")
+            print("\n".join("    " + ln for ln in m.diff.splitlines()) or "    " + m.source)
     if equivalent:
         print(f"\nleft out as equivalent ({len(equivalent)}):")
-        for e in sorted(equivalent, key=lambda e: (e["file"], e["line"])):
-            print(f"  {e['file']}:{e['line']}  {e['mutant']}\n      {e['reason']}")
-    print(f"\nwall time {time.perf_counter() - t0:.0f} s")
-    report.update(total=tot, score=(tot["killed"] / n if n else math.nan), survivors=survivors, equivalent=equivalent)
+        for i, why in equivalent.items():
+            print(f"  {chosen[i].path}:{chosen[i].line}  {chosen[i].mutated}\n      {why}")
+    wall = time.perf_counter() - t0
+    print(f"\nwall time {wall:.0f} s (coverage map {map_s:.0f} s)")
     if args.json:
+        report = {"rev": label, "seed": args.seed, "sample": args.sample, "map_tests": map_tests, "full_map": full,
+                  "total": tot, "score": (tot["killed"] / n if n else math.nan), "per_module": per,
+                  "wall_s": wall, "map_s": map_s,
+                  "mutants": [{"file": m.path, "line": m.line, "operator": m.operator, "mutant": m.mutated,
+                               "outcome": "equivalent" if i in equivalent else outcome[i], "tests": len(m.tests),
+                               "diff": m.diff, "note": m.note} for i, m in enumerate(chosen)]}
         Path(args.json).write_text(json.dumps(report, indent=1))
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)

@@ -49,6 +49,27 @@ GS_COLUMNS = ["alpha_deg", "beta_deg", "gamma_deg", "px_mm", "py_mm", "pz_mm"]
 
 
 
+def _check_rotations(poses: FloatArray) -> None:
+    """A :class:`DataError` naming the first sample (pose index) whose rotation is not one.
+
+    ``poses``: (n, 4, 4) finite poses. A rotation is accepted when ``max |R^T R - I|`` is at most
+    :data:`ORTHONORMAL_TOL` and its determinant is positive.
+    """
+    if not len(poses):
+        return
+    R = poses[:, :3, :3]
+    err = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+    bad = np.flatnonzero(err > ORTHONORMAL_TOL)
+    if bad.size:
+        i = int(bad[0])
+        raise DataError(f"motion sample {i}: the rotation of pose {i} is not orthonormal (max |R^T R - I| = "
+                        f"{err[i]:.3g}, at most {ORTHONORMAL_TOL:g}); {bad.size} of {len(poses)} poses are off")
+    flipped = np.flatnonzero(np.linalg.det(R) < 0)
+    if flipped.size:
+        i = int(flipped[0])
+        raise DataError(f"motion sample {i}: pose {i} holds a reflection (determinant -1), not a rotation")
+
+
 class MotionFields(TypedDict, total=False):
     """The keyword arguments of :class:`Motion` after ``poses`` (for :meth:`Motion.from_grood_suntay`)."""
 
@@ -103,16 +124,7 @@ class Motion:
         bad = ~np.isfinite(poses).all(axis=(1, 2))
         if bad.any():
             raise DataError(f"motion pose {int(np.flatnonzero(bad)[0])} is not finite (NaN or inf)")
-        RtR = np.einsum("nji,njk->nik", poses[:, :3, :3], poses[:, :3, :3])
-        err = np.abs(RtR - np.eye(3)).max(axis=(1, 2)) if len(poses) else np.zeros(0)
-        if (err > ORTHONORMAL_TOL).any():
-            i = int(np.argmax(err))
-            raise DataError(f"motion pose {i} has a rotation that is not orthonormal (error {err[i]:.2e})")
-        if len(poses):
-            det = np.linalg.det(poses[:, :3, :3])
-            if (det < 0).any():
-                raise DataError(f"motion pose {int(np.flatnonzero(det < 0)[0])} has a reflection (determinant -1), "
-                                f"not a rotation")
+        _check_rotations(poses)
         object.__setattr__(self, "poses", poses)
         for name in ("driver", "time"):
             v = getattr(self, name)

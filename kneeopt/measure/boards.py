@@ -57,6 +57,9 @@ def _dictionaries() -> dict[str, int]:
 MIN_LENGTH_M = 1e-4
 MAX_LENGTH_M = 1.0
 MAX_PER_SIDE = 100
+#: fewest ChArUco corners a view must show to count as a detection: a board's pose needs 4 points
+#: (planar PnP); a view with fewer is "not found"
+MIN_CHARUCO_CORNERS = 4
 
 
 def parse_length(text: str, what: str, spec: str) -> float:
@@ -252,7 +255,8 @@ class Board:
 
     # ------------------------------------------------------------------ detection
     def detect(self, gray: np.ndarray, subpix_window: int | None = None) -> Detection | None:
-        """Find this board in a grayscale uint8 image; None when it is not found.
+        """Find this board in a grayscale uint8 image; None when it is not found (for a ChArUco
+        board: when fewer than :data:`MIN_CHARUCO_CORNERS` of its corners are).
 
         Chessboard corners are refined to subpixel accuracy with ``cv2.cornerSubPix``
         (half window ``subpix_window`` px; None: a quarter of the smallest corner spacing, 3 to 11 px)
@@ -269,7 +273,7 @@ class Board:
             return Detection(pts, self.object_points(), np.arange(self.n_corners))
         detector = _charuco_detector(self)
         corners, ids, _, _ = detector.detectBoard(gray)
-        if ids is None or len(ids) < 4:
+        if ids is None or len(ids) < MIN_CHARUCO_CORNERS:
             return None
         # OpenCV's Mat stub loses the dtype; astype(int) gives the default integer
         ids = cast(npt.NDArray[np.int_], ids.reshape(-1).astype(int))

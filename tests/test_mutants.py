@@ -1,0 +1,174 @@
+"""Behaviour the mutation score (benchmarks/mutation.py) found unguarded: each test here fails for a
+plausible one-line bug that the rest of the suite let pass.
+
+- a ChArUco view showing fewer corners than a pose needs is not a detection;
+- a motion built in Python refuses a rotation that is not one, naming the sample;
+- the end of a branch's feasible interval is located to the resolution asked, on both of its paths
+  (pseudo-arclength continuation where the closures leave a curve, driver steps and bisection where
+  they leave more), against the closed form of a two-link arm's fold.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kneeopt.errors import DataError
+from kneeopt.kinematics.solver import ClosedLoopSolver
+from kneeopt.kinematics.sweep import sweep
+from kneeopt.measure.boards import MIN_CHARUCO_CORNERS, Board, _charuco_detector
+from kneeopt.measure.synthetic import BoardView, SyntheticCamera, look_at_pose, vga_camera
+from kneeopt.model import parse_mechanism
+from kneeopt.motion import ORTHONORMAL_TOL, Motion
+from kneeopt.units import DEG
+
+
+# ---------------------------------------------------------------- ChArUco: the fewest corners of a view
+def _charuco_view(spec: str, keep_fraction: float) -> tuple[Board, np.ndarray, int]:
+    """A board 0.4 m in front of a VGA camera, the image right of ``keep_fraction`` of its width
+    painted white; with the number of corners OpenCV's ChArUco detector itself reports."""
+    board = Board.parse(spec)
+    img = SyntheticCamera(vga_camera(), supersample=2).render([BoardView(board, look_at_pose([0.0, 0.0, 0.4]))])
+    img[:, int(keep_fraction * img.shape[1]):] = 255
+    _, ids, _, _ = _charuco_detector(board).detectBoard(img)
+    return board, img, 0 if ids is None else len(ids)
+
+
+def test_a_charuco_view_with_fewer_corners_than_a_pose_needs_is_not_found():
+    assert MIN_CHARUCO_CORNERS == 4  # a planar pose (IPPE) needs four points
+    board, img, raw = _charuco_view("charuco:4x4:20mm:14mm", 0.65)
+    assert raw == MIN_CHARUCO_CORNERS - 1  # the view shows three corners (the case is what it claims)
+    assert board.detect(img) is None
+
+
+def test_a_charuco_view_with_exactly_the_fewest_corners_is_found():
+    board, img, raw = _charuco_view("charuco:3x3:20mm:14mm", 1.0)  # the smallest board: 4 inner corners
+    assert raw == MIN_CHARUCO_CORNERS
+    det = board.detect(img)
+    assert det is not None and sorted(det.ids.tolist()) == [0, 1, 2, 3]
+    assert det.image_points.shape == (4, 2) and det.object_points.shape == (4, 3)
+
+
+# ---------------------------------------------------------------- Motion: rotations that are not
+def _poses(n: int = 5) -> np.ndarray:
+    return np.tile(np.eye(4), (n, 1, 1))
+
+
+def test_a_motion_refuses_a_rotation_1e_3_off_orthonormal_naming_the_sample():
+    poses = _poses()
+    poses[3, 0, 1] = 1e-3  # R^T R - I reaches 1e-3
+    poses[4, :3, :3] *= 1.0 + 1e-3
+    with pytest.raises(DataError, match=r"motion sample 3: the rotation of pose 3 is not orthonormal "
+                                        r"\(max \|R\^T R - I\| = 0\.001, at most 1e-06\); 2 of 5 poses are off"):
+        Motion(poses)
+
+
+def test_a_motion_accepts_a_rotation_within_the_tolerance():
+    poses = _poses()
+    poses[2, 0, 1] = 0.5 * ORTHONORMAL_TOL
+    assert len(Motion(poses)) == 5
+
+
+def test_a_motion_refuses_a_reflection_naming_the_sample():
+    poses = _poses()
+    poses[2, 2, 2] = -1.0  # orthonormal, determinant -1
+    with pytest.raises(DataError, match=r"motion sample 2: pose 2 holds a reflection \(determinant -1\)"):
+        Motion(poses)
+
+
+# ---------------------------------------------------------------- interval ends against a closed form
+# A two-link arm driven by its first joint j1 (0.1 m), the tip of the second 0.08 m out, held 0.05 m from
+# P = (0.15, 0, 0): |elbow - P|^2 = 0.0325 - 0.03 cos j1 reaches (0.08 + 0.05)^2 at the fold, so the
+# feasible interval is [-FOLD, FOLD].
+FOLD = float(np.arccos(0.52))  # [rad]
+TWO_LINK = """<robot name="two">
+  <link name="base"/><link name="l1"/><link name="l2"/>{extra_link}
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.1 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3"/></joint>{extra_joint}
+  <kneeopt fixed="base" moving="{tip}" femur="{tip}" tibia="base">
+    <point name="T" link="{tip}" xyz="0.08 0 0"/><point name="P" link="base" xyz="0.15 0.0 0"/>
+    <closure name="c" type="distance" point1="T" point2="P" length="0.05"/>
+  </kneeopt></robot>"""
+# a third joint spinning the tip about the line through T: nothing determines it, so the closures
+# leave a surface, not a curve, and the ends are found by driver steps and bisection
+SPIN = ("\n  <joint name=\"j3\" type=\"revolute\"><parent link=\"l2\"/><child link=\"l3\"/><axis xyz=\"1 0 0\"/>"
+        "\n    <limit lower=\"-3\" upper=\"3\"/></joint>")
+
+
+def two_link(spin: bool) -> tuple[ClosedLoopSolver, object]:
+    text = TWO_LINK.format(extra_link='<link name="l3"/>' if spin else "", extra_joint=SPIN if spin else "",
+                           tip="l3" if spin else "l2")
+    solver = ClosedLoopSolver(parse_mechanism(text, "two.urdf"), "j1")
+    start = solver.solve(0.0, np.array([0.0, 1.0, 0.0] if spin else [0.0, 1.0]))
+    return solver, start
+
+
+@pytest.mark.parametrize("spin", [False, True], ids=["curve", "surface"])
+def test_interval_end_is_within_its_default_resolution_of_the_fold(spin):
+    """interval_end's default resolution is 0.01 deg: the end lies inside the branch, at most that far from the fold."""
+    solver, start = two_link(spin)
+    for direction in (1.0, -1.0):
+        end = solver.interval_end(start, direction)
+        inside = FOLD - direction * end  # how far inside the branch the end lies [rad]
+        assert -1e-9 <= inside <= 0.01 * DEG, f"end {np.degrees(end)} deg, fold {np.degrees(FOLD)} deg"
+
+
+def test_the_arclength_path_finds_the_fold_far_more_precisely_than_its_resolution():
+    solver, start = two_link(spin=False)
+    assert solver.interval_end(start, 1.0) == pytest.approx(FOLD, abs=1e-9)
+    assert solver.interval_end(start, -1.0) == pytest.approx(-FOLD, abs=1e-9)
+
+
+def test_the_steps_path_finds_the_fold_to_the_resolution_asked():
+    solver, start = two_link(spin=True)
+    for resolution in (1e-6, 1e-3 * DEG):
+        end = solver.interval_end(start, 1.0, resolution)
+        assert FOLD - resolution <= end <= FOLD + 1e-12
+
+
+@pytest.mark.parametrize("spin", [False, True], ids=["curve", "surface"])
+def test_a_track_and_a_sweep_locate_the_interval_to_their_default_resolution(spin):
+    """track (and sweep, through it) document a default resolution of 0.01 deg for the feasible interval."""
+    solver, start = two_link(spin)
+    path = solver.track(np.linspace(0.0, 1.2, 25), start.q)
+    ((lo, hi),) = path.intervals
+    assert -FOLD - 1e-9 <= lo <= -FOLD + 0.01 * DEG and FOLD - 0.01 * DEG <= hi <= FOLD + 1e-9
+    (fold,) = path.folds
+    assert fold.direction == 1 and fold.value == hi
+    res = sweep(solver.mech, "j1", np.linspace(0.0, 1.2, 25), solver=solver)
+    ((lo, hi),) = res.intervals
+    assert FOLD - 0.01 * DEG <= hi <= FOLD + 1e-9
+
+
+# ---------------------------------------------------------------- a step over two folds
+# The angle at V between V->P and V->Q, P on a circle of radius R about the joint and V just outside it
+# (D = 1.0001 R), Q off V at right angles to the line to the centre: its largest value, where V->P touches
+# the circle, is 90 deg + asin(R / D); the smallest follows 2 acos(R / D) = 0.81 deg of the joint's turn
+# later, so one continuation step can pass both folds.
+R_ARM, D_VERTEX = 0.1, 0.10001
+VIEW = f"""<robot name="view">
+  <link name="base"/><link name="arm"/>
+  <joint name="j" type="continuous"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/></joint>
+  <kneeopt fixed="base" moving="arm" femur="arm" tibia="base">
+    <point name="P" link="arm" xyz="{R_ARM} 0 0"/><point name="V" link="base" xyz="{D_VERTEX} 0 0"/>
+    <point name="Q" link="base" xyz="{D_VERTEX} 0.1 0"/>
+    <driver name="view" type="angle" vertex="V" point1="P" point2="Q"/>
+  </kneeopt></robot>"""
+
+
+@pytest.mark.xfail(strict=True, reason="a continuation step that passes two folds (the driver turned back, its rate "
+                                       "along the curve of the same sign at both ends) is bisected as if it held one, "
+                                       "and the end returned is short of the fold by more than the resolution")
+def test_interval_end_where_one_step_can_pass_two_folds():
+    solver = ClosedLoopSolver(parse_mechanism(VIEW, "view.urdf"), "view")
+    largest = np.pi / 2 + np.arcsin(R_ARM / D_VERTEX)
+    theta = np.linspace(-np.pi, np.pi, 2_000_001)
+    assert solver.driver_values(theta[:, None]).max() == pytest.approx(largest, abs=1e-9)  # the closed form
+    ends = []
+    for theta0 in np.linspace(2.0, 4.0, 9):
+        q0 = np.array([theta0])
+        start = solver.solve(float(solver.driver_values(q0[None, :])[0]), q0)
+        ends.append(solver.interval_end(start, 1.0))
+    assert np.all(np.abs(np.array(ends) - largest) <= 0.01 * DEG), np.degrees(np.array(ends) - largest)
