@@ -172,3 +172,68 @@ def test_interval_end_where_one_step_can_pass_two_folds():
         start = solver.solve(float(solver.driver_values(q0[None, :])[0]), q0)
         ends.append(solver.interval_end(start, 1.0))
     assert np.all(np.abs(np.array(ends) - largest) <= 0.01 * DEG), np.degrees(np.array(ends) - largest)
+
+
+# ---------------------------------------------------------------- survivors of the score's sample (seed 0)
+def test_a_board_spec_beyond_its_dictionary_names_the_ids_it_needs():
+    """A 5x7 ChArUco board holds 17 markers: from id 40 it needs 40..56, and 4X4_50 has 0..49."""
+    with pytest.raises(DataError, match=r"needs marker ids 40\.\.56 but dictionary 4X4_50 has ids 0\.\.49"):
+        Board.parse("charuco:5x7:10mm:7mm:4X4_50:40")
+
+
+def test_a_charuco_board_and_a_chessboard_of_the_same_inner_size_can_be_told_apart():
+    from kneeopt.measure.boards import check_distinct
+
+    charuco, chess = Board.parse("charuco:10x7:10mm:7mm"), Board.parse("chess:9x6:10mm")
+    assert charuco.inner_size == chess.inner_size == (9, 6)
+    check_distinct(charuco, chess)  # no error: one is found by its markers, the other by its squares
+    check_distinct(chess, charuco)
+    with pytest.raises(DataError, match="cannot be told apart"):
+        check_distinct(chess, Board.parse("chess:9x6:15mm"))
+
+
+@pytest.mark.parametrize("spin_deg", [0.0, 180.0])
+def test_a_chessboard_whose_outer_squares_leave_the_image_is_ordered(spin_deg):
+    """The canonical order reads the colour of the squares diagonally outside the first and the last
+    corner, at pixels clipped to the image: with the board's lowest corners 0.4 square from the bottom
+    edge one of those squares' centres lies outside it, and corners given in either order (as found, or
+    turned by 180 degrees in the board's plane) still come out in the board's own order."""
+    from kneeopt.measure.boards import _canonical_order
+
+    board = Board.parse("chess:9x6:10mm")
+    pose = look_at_pose([0.0, 0.0, 0.25], tilt_deg=(0.0, 0.0, spin_deg))
+    img = SyntheticCamera(vga_camera(distortion=False), supersample=2).render([BoardView(board, pose)])
+    det = board.detect(img)
+    assert det is not None
+    grid = det.image_points.reshape(board.rows, board.cols, 2)
+    spacing = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))  # [px]
+    shift = int(round(img.shape[0] - 1 - det.image_points[:, 1].max() - 0.4 * spacing))
+    moved = np.full_like(img, 255)
+    moved[shift:] = img[: img.shape[0] - shift]
+    outside = det.image_points[:, 1].max() + shift + 0.5 * spacing  # the outer square's centre [px]
+    assert outside > img.shape[0] + 1  # the case is what it claims
+    det2 = board.detect(moved)
+    assert det2 is not None
+    expected = det.image_points + [0.0, shift]
+    assert np.abs(det2.image_points - expected).max() < 0.05  # [px], the same order
+    turned = det2.image_points.reshape(board.rows, board.cols, 2)[::-1, ::-1].reshape(-1, 2)
+    assert np.abs(_canonical_order(moved, turned, board.cols, board.rows) - expected).max() < 0.05
+
+
+def test_a_workspace_spec_built_in_python_has_the_files_defaults():
+    from pathlib import Path
+
+    from kneeopt.kinds.knee4dof.spec import WorkspaceSpec, read_workspace
+    from kneeopt.kinds.registry import Table
+
+    assert WorkspaceSpec("synthetic") == read_workspace(Table({"format": "synthetic"}, Path("p.toml"), "workspace"))
+
+
+def test_a_mechanism_and_its_parameters_are_immutable():
+    import dataclasses
+
+    mech = parse_mechanism(TWO_LINK.format(extra_link="", extra_joint="", tip="l2"), "two.urdf")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        mech.name = "other"  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        next(iter(mech.parameters.values())).value = 1.0  # type: ignore[misc]
