@@ -406,6 +406,8 @@ def run_mutant(tree: Path, m: Mutant, code: str, slack: float, cmap: CoverageMap
         return "survived"
     if p.returncode in (1, 2, 3):  # a test failed, a test module no longer imports, or pytest itself broke
         return "killed"
+    if p.returncode == 4 and "found no collectors" in p.stdout + p.stderr:
+        return "killed"  # a test module that collected in the map's run no longer does: the mutant broke its import
     m.note = f"pytest exit {p.returncode}: {(p.stdout + p.stderr).strip()[-300:]}"
     return "incompetent"
 

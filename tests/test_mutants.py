@@ -237,3 +237,26 @@ def test_a_mechanism_and_its_parameters_are_immutable():
         mech.name = "other"  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         next(iter(mech.parameters.values())).value = 1.0  # type: ignore[misc]
+
+
+def test_simm_spline_through_the_knots_of_a_cubic_is_that_cubic(rng):
+    """OpenSim's SimmSpline gives each end piece the third derivative of the cubic through the four knots
+    at that end, so knots of a cubic give the cubic back (values and slopes, to round-off), and past the
+    ends the lines of its end slopes. (Checked against OpenSim itself in tests/test_osim_*.py, in a child
+    process.)"""
+    from kneeopt.kinematics.closures import PiecewisePolynomial
+
+    def cubic(x):
+        return 0.3 - 1.2 * x + 0.7 * x**2 + 0.25 * x**3
+
+    def slope(x):
+        return -1.2 + 1.4 * x + 0.75 * x**2
+
+    for n in (4, 5, 7):
+        x = np.sort(rng.uniform(-1.0, 2.0, n))
+        f = PiecewisePolynomial.simm_spline(x, cubic(x))
+        t = np.linspace(x[0], x[-1], 201)
+        assert np.abs(f(t) - cubic(t)).max() < 1e-11
+        assert np.abs(f.derivative(t) - slope(t)).max() < 1e-10
+        for end, side in ((x[0], -0.5), (x[-1], 0.5)):
+            assert f(end + side) == pytest.approx(cubic(end) + side * slope(end), abs=1e-10)
