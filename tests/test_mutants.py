@@ -145,7 +145,7 @@ def test_a_track_and_a_sweep_locate_the_interval_to_their_default_resolution(spi
 # ---------------------------------------------------------------- a step over two folds
 # The angle at V between V->P and V->Q, P on a circle of radius R about the joint and V just outside it
 # (D = 1.0001 R), Q off V at right angles to the line to the centre: its largest value, where V->P touches
-# the circle, is 90 deg + asin(R / D); the smallest follows 2 acos(R / D) = 0.81 deg of the joint's turn
+# the circle, is 90 deg + asin(R / D); the smallest follows 2 acos(R / D) = 1.62 deg of the joint's turn
 # later, so one continuation step can pass both folds.
 R_ARM, D_VERTEX = 0.1, 0.10001
 VIEW = f"""<robot name="view">
