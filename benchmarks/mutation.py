@@ -135,6 +135,12 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
         "normalise is checked to be 'range' or 'none' above, and 'none' < 'range'",
     ("kneeopt/nlp/terms.py", "Rt = ca.DM(self.targets.poses[k, :3, :3])", "Rt = ca.DM(self.targets.poses[k, :3, : 4])"):
         "the extra column of Rt becomes an extra row of Rt^T R, which vee() does not read",
+    ("kneeopt/kinematics/closures.py", "if n > 1:", "if n >= 1:"):
+        "with two knots (n = 1) the system is 0 x 0: numpy solves it to an empty M[1:1], which changes nothing",
+    ("kneeopt/motion.py", "have_angles = [c for c in GS_COLUMNS[:3] if c in col] if have_r else []",
+     "have_angles = [c for c in GS_COLUMNS[: 4] if c in col] if have_r else []"):
+        "the fourth column, px_mm, is read as a number in every row anyway, and the angle check loops over the "
+        "three angle columns only",
 }
 
 

@@ -190,6 +190,9 @@ def test_a_charuco_board_and_a_chessboard_of_the_same_inner_size_can_be_told_apa
     check_distinct(chess, charuco)
     with pytest.raises(DataError, match="cannot be told apart"):
         check_distinct(chess, Board.parse("chess:9x6:15mm"))
+    small = Board.parse("chess:7x4:10mm")  # chessboards of different corner counts, either way round
+    check_distinct(small, chess)
+    check_distinct(chess, small)
 
 
 @pytest.mark.parametrize("spin_deg", [0.0, 180.0])
@@ -220,6 +223,30 @@ def test_a_chessboard_whose_outer_squares_leave_the_image_is_ordered(spin_deg):
     assert np.abs(_canonical_order(moved, turned, board.cols, board.rows) - expected).max() < 0.05
 
 
+@pytest.mark.parametrize("spin_deg", [0.0, 180.0])
+def test_a_chessboard_on_a_dark_background_is_ordered_by_its_own_squares(spin_deg):
+    """The colours that fix corner 0 are read inside the board's outer squares, not beside the board:
+    with everything beyond the outer squares black, corners given either way round come out in the
+    board's own order."""
+    import cv2
+
+    from kneeopt.measure.boards import _canonical_order
+
+    board = Board.parse("chess:9x6:10mm")
+    pose = look_at_pose([0.0, 0.0, 0.25], tilt_deg=(0.0, 0.0, spin_deg))
+    img = SyntheticCamera(vga_camera(distortion=False), supersample=2).render([BoardView(board, pose)])
+    det = board.detect(img)
+    assert det is not None
+    g = det.image_points.reshape(board.rows, board.cols, 2)
+    outer = np.array([g[0, 0] + 1.5 * (g[0, 0] - g[1, 1]), g[0, -1] + 1.5 * (g[0, -1] - g[1, -2]),
+                      g[-1, -1] + 1.5 * (g[-1, -1] - g[-2, -2]), g[-1, 0] + 1.5 * (g[-1, 0] - g[-2, 1])])
+    mask = np.zeros_like(img)
+    cv2.fillConvexPoly(mask, np.round(outer).astype(np.int32), 255)
+    dark = np.where(mask > 0, img, 0).astype(np.uint8)
+    for pts in (det.image_points, g[::-1, ::-1].reshape(-1, 2)):
+        assert np.abs(_canonical_order(dark, pts.copy(), board.cols, board.rows) - det.image_points).max() == 0.0
+
+
 def test_a_workspace_spec_built_in_python_has_the_files_defaults():
     from pathlib import Path
 
@@ -237,6 +264,9 @@ def test_a_mechanism_and_its_parameters_are_immutable():
         mech.name = "other"  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         next(iter(mech.parameters.values())).value = 1.0  # type: ignore[misc]
+    view = parse_mechanism(VIEW, "view.urdf")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        view.drivers[0].vertex = "P"  # type: ignore[misc]
 
 
 def test_simm_spline_through_the_knots_of_a_cubic_is_that_cubic(rng):
