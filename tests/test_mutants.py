@@ -290,3 +290,22 @@ def test_simm_spline_through_the_knots_of_a_cubic_is_that_cubic(rng):
         assert np.abs(f.derivative(t) - slope(t)).max() < 1e-10
         for end, side in ((x[0], -0.5), (x[-1], 0.5)):
             assert f(end + side) == pytest.approx(cubic(end) + side * slope(end), abs=1e-10)
+
+
+def test_the_sweep_command_prints_the_largest_closure_residual_in_mm(tmp_path, capsys):
+    """The summary line's residual is the largest of the CSV's closure_residual_mm column (as printed, 3 digits)."""
+    import csv
+    import re
+
+    from helpers import SPHERICAL_URDF
+
+    from kneeopt.cli import main
+
+    out = tmp_path / "D"
+    assert main(["sweep", str(SPHERICAL_URDF), "--driver", "delta", "--start", "56", "--stop", "64",
+                 "--step", "4", "--out", str(out)]) == 0
+    printed = float(re.search(r"largest closure residual ([0-9.e+-]+) mm", capsys.readouterr().out).group(1))
+    lines = [ln for ln in (out / "sweep.csv").read_text().splitlines() if not ln.startswith("#")]
+    largest = max(float(r["closure_residual_mm"]) for r in csv.DictReader(lines))
+    assert printed == pytest.approx(largest, rel=5e-3, abs=1e-300)
+    assert printed < 1e-9
