@@ -141,6 +141,8 @@ EQUIVALENT: dict[tuple[str, str, str], str] = {
      "have_angles = [c for c in GS_COLUMNS[: 4] if c in col] if have_r else []"):
         "the fourth column, px_mm, is read as a number in every row anyway, and the angle check loops over the "
         "three angle columns only",
+    ("kneeopt/kinematics/vector_method.py", "ac = points_a - ca[:, None, :]", "ac = points_a + ca[:, None, :]"):
+        "S sums bc (x) ac over the points and bc is centred, so a constant added to ac leaves S unchanged",
 }
 
 
