@@ -14,7 +14,9 @@ and prints the score killed / (killed + survived + timeouts) with the surviving 
 Which tests judge a mutant comes from what the tests execute, not from a list kept by hand:
 a *coverage map* records, for every line of ``kneeopt/``, the tests (pytest node ids) that
 executed it, with each test's outcome and duration. A mutant runs the tests that execute its
-line (fastest first, ``pytest -x``) and is killed when any of them fails. A line outside every
+line (fastest first, ``pytest -x``) and is killed when any of them fails; the failing test is
+then run again without the mutant, and if it fails there too (a test upset by the machine, not by
+the mutant) the mutant is *flaky*, listed apart and left out of the score. A line outside every
 function (a module constant, a default in a class body) runs at import, before any test, so
 its mutants run every mapped test that executes the module. A mutant whose line no mapped test
 executes is *not covered*: with the full map (``--map-tests all``) it is a survivor and counted
@@ -392,7 +394,8 @@ def mutated_source(tree: Path, m: Mutant, operators: dict) -> str | None:
 
 
 def run_mutant(tree: Path, m: Mutant, code: str, slack: float, cmap: CoverageMap) -> str:
-    """'killed', 'survived', 'timeout' or 'incompetent' (the mutant does not compile, or no test ran)."""
+    """'killed', 'survived', 'timeout', 'flaky' (the failing test fails without the mutant too) or
+    'incompetent' (the mutant does not compile, or no test ran)."""
     try:
         compile(code, m.path, "exec")
     except SyntaxError as exc:
@@ -412,7 +415,17 @@ def run_mutant(tree: Path, m: Mutant, code: str, slack: float, cmap: CoverageMap
         target.write_text(original)
     if p.returncode == 0:
         return "survived"
-    if p.returncode in (1, 2, 3):  # a test failed, a test module no longer imports, or pytest itself broke
+    if p.returncode == 1:  # a test failed: unless it fails without the mutant too (then the machine, not the mutant)
+        failed = re.findall(r"^FAILED (\S+)", p.stdout, flags=re.M)
+        m.note = f"failed: {failed[0]}" if failed else ""
+        if failed and failed[0] in m.tests:
+            again = subprocess.run(PYTEST + [failed[0]], cwd=tree, env=test_env(tree), capture_output=True, text=True,
+                                   timeout=limit)
+            if again.returncode != 0:
+                m.note += " (fails without the mutant too)"
+                return "flaky"
+        return "killed"
+    if p.returncode in (2, 3):  # a test module no longer imports, or pytest itself broke
         return "killed"
     if p.returncode == 4 and "found no collectors" in p.stdout + p.stderr:
         return "killed"  # a test module that collected in the map's run no longer does: the mutant broke its import
@@ -517,7 +530,7 @@ def main(argv=None) -> int:
     for th in threads:
         th.join()
 
-    kinds = ["killed", "survived", "timeout", "uncovered", "incompetent"]
+    kinds = ["killed", "survived", "timeout", "uncovered", "incompetent", "flaky"]
     per: dict[str, dict[str, int]] = {}
     for i, m in enumerate(chosen):
         c = per.setdefault(m.path, dict.fromkeys(kinds + ["equivalent"], 0))
@@ -533,7 +546,7 @@ def main(argv=None) -> int:
     def pct(k: int, n: int) -> str:
         return f"{100.0 * k / n:5.1f} %" if n else "   - "
 
-    head = ["run", "killed", "survived", "timeout", "uncov.", "incomp.", "equiv."]
+    head = ["run", "killed", "survived", "timeout", "uncov.", "incomp.", "flaky", "equiv."]
     print(f"\n{'module':42s} " + " ".join(f"{h:>8s}" for h in head) + "  score")
     for path in sorted(per):
         c = per[path]
@@ -544,19 +557,19 @@ def main(argv=None) -> int:
     vals = [n] + [tot[k] for k in kinds] + [tot["equivalent"]]
     print(f"{'total':42s} " + " ".join(f"{v:8d}" for v in vals) + f"  {pct(tot['killed'], n)}")
     print("(score = killed / (killed + survived + timeouts" + (" + not covered" if full else "") + "); a timeout is "
-          "not counted as killed; mutants that do not compile or run no test (incomp.) and those judged equivalent "
-          "are left out" + ("" if full else "; so are the mutants no test of this map executes (uncov.), as the map "
+          "not counted as killed; mutants that do not compile or run no test (incomp.), those whose failing test "
+          "fails without them too (flaky) and those judged equivalent are left out" + ("" if full else "; so are the mutants no test of this map executes (uncov.), as the map "
                                              "holds only some test files"))
     if not full and n:
         covered_or_not = n + tot["uncovered"]
         print(f"(counting the not-covered mutants as survivors: {tot['killed']} / {covered_or_not} = "
               f"{pct(tot['killed'], covered_or_not).strip()})")
-    alive = [i for i in range(len(chosen)) if outcome.get(i) in ("survived", "timeout", "uncovered")]
+    alive = [i for i in range(len(chosen)) if outcome.get(i) in ("survived", "timeout", "uncovered", "flaky")]
     if alive:
-        print(f"\nsurviving, timed-out and not-covered mutants ({len(alive)}):")
+        print(f"\nsurviving, timed-out, not-covered and flaky mutants ({len(alive)}):")
         for i in alive:
             m = chosen[i]
-            print(f"\n{m.path}:{m.line}  {m.operator}  ({outcome[i]}, {len(m.tests)} tests)")
+            print(f"\n{m.path}:{m.line}  {m.operator}  ({outcome[i]}, {len(m.tests)} tests){'  ' + m.note if m.note else ''}")
             print("\n".join("    " + ln for ln in m.diff.splitlines()) or "    " + m.source)
     if equivalent:
         print(f"\nleft out as equivalent ({len(equivalent)}):")

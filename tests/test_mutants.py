@@ -309,3 +309,15 @@ def test_the_sweep_command_prints_the_largest_closure_residual_in_mm(tmp_path, c
     largest = max(float(r["closure_residual_mm"]) for r in csv.DictReader(lines))
     assert printed == pytest.approx(largest, rel=5e-3, abs=1e-300)
     assert printed < 1e-9
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
+def test_a_toml_number_that_is_not_finite_is_refused_naming_the_key(bad):
+    """TOML writes nan and inf as numbers; a problem file's number must be finite."""
+    from pathlib import Path
+
+    from kneeopt.errors import KneeoptError
+    from kneeopt.kinds.registry import Table
+
+    with pytest.raises(KneeoptError, match=r"tol.*must be a finite number"):
+        Table({"tol": bad}, Path("p.toml"), "solver").number("tol")
