@@ -137,7 +137,7 @@ def test_a_track_and_a_sweep_locate_the_interval_to_their_default_resolution(spi
     assert -FOLD - 1e-9 <= lo <= -FOLD + 0.01 * DEG and FOLD - 0.01 * DEG <= hi <= FOLD + 1e-9
     (fold,) = path.folds
     assert fold.direction == 1 and fold.value == hi
-    res = sweep(solver.mech, "j1", np.linspace(0.0, 1.2, 25), solver=solver)
+    res = sweep(solver.mech, "j1", np.linspace(0.0, 1.2, 25), q_start=start.q, solver=solver)  # q = 0 is singular
     ((lo, hi),) = res.intervals
     assert FOLD - 0.01 * DEG <= hi <= FOLD + 1e-9
 
