@@ -158,10 +158,9 @@ VIEW = f"""<robot name="view">
   </kneeopt></robot>"""
 
 
-@pytest.mark.xfail(strict=True, reason="a continuation step that passes two folds (the driver turned back, its rate "
-                                       "along the curve of the same sign at both ends) is bisected as if it held one, "
-                                       "and the end returned is short of the fold by more than the resolution")
 def test_interval_end_where_one_step_can_pass_two_folds():
+    """A continuation step that passes two folds (the driver turned back, its rate along the curve of the same sign
+    at both ends) is shortened until it holds one: the end found is the first fold, from every start."""
     solver = ClosedLoopSolver(parse_mechanism(VIEW, "view.urdf"), "view")
     largest = np.pi / 2 + np.arcsin(R_ARM / D_VERTEX)
     theta = np.linspace(-np.pi, np.pi, 2_000_001)

@@ -165,6 +165,11 @@ class IntervalSolver(ContinuationSolver):
                 return WalkEnd("circle", float(v_start + direction * TURN))
             t_new, rate_new = self._curve_tangent(q_new, direction, t)
             if rate_new * rate <= 0 or (v_new - v) * direction < 0:
+                if rate_new * rate > 0 and ds > 1e-6:
+                    # the driver turned back with its rate of one sign at both ends: the step passed two folds
+                    # (or more), and bisecting on the rate's sign would find neither; a shorter step holds the first
+                    ds *= 0.5
+                    continue
                 return self._fold_within_step(q, t, rate, ds, (v, v_new), direction, target)
             if joint is not None:
                 return WalkEnd("joint", float(v_new), joint=joint)
