@@ -105,7 +105,7 @@ def test_the_shipped_calibrated_knee_is_what_the_run_writes(run):
     assert np.abs(shipped.parameter_vector() - written.parameter_vector()).max() < 1e-6  # [m, rad]
 
 
-def test_her_walk_through_her_own_knee(tmp_path):
+def test_her_walk_through_her_own_knee(shared_data, tmp_path):
     """MKO of her overground walk with her calibrated knee: every frame solved, closed, and as close to the
     markers as the hinge (docs/subject.md: 10.08 against 10.12 mm)."""
     report = kneeopt.solve(ROOT / "problems" / "jam_lenhart2015_overground_subject.toml", tmp_path / "walk")
