@@ -40,24 +40,12 @@ __all__ = ["MAX_STEP_TRIALS", "BranchEnd", "BranchInterval", "ClosedLoopSolver",
 
 
 class ClosedLoopSolver(AnchorSolver):
-    """Solve the closures of a mechanism, optionally with one driver held at a value.
+    """Solve the closures of a mechanism, optionally with one driver held at a value: the one position solver.
 
-    Parameters
-    ----------
-    mech : Mechanism
-    driver : str or Driver or None
-        Name accepted by :func:`~kneeopt.kinematics.drivers.make_driver`.
-    hold : dict[str, float], optional
-        Coordinates (SI) of 1-DoF joints held at given values and removed from the unknowns.
-    tol : float
-        Convergence tolerance on every closure residual [m].
-    driver_tol : float
-        Convergence tolerance on the driver equation [rad or m] (1e-12 rad moves a point
-        40 mm away by 4e-11 mm).
-    max_iterations : int
-    max_jump : float
-        Largest tangent-space distance a continuation step may move from its prediction
-        before it counts as a jump to another branch.
+    Its parameters are :class:`~kneeopt.kinematics.newton.NewtonSolver`'s (``mech``, ``driver``, ``hold``, ``tol``,
+    ``driver_tol``, ``max_iterations``, ``max_jump``); its layers, each a module of its own, are Newton,
+    continuation, interval ends (folds, joint limits, the circle) and anchors, and this class adds :meth:`solve`
+    and :meth:`track`.
     """
     def solve(self, target: float | None = None, q_guess: npt.ArrayLike | None = None) -> PoseSolution:
         """Assemble the mechanism at driver value ``target`` [SI] on the branch of ``q_guess`` (default:
