@@ -3,6 +3,8 @@ fits and the mechanism a subject's geometry gives where the answer is known (sph
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -189,3 +191,16 @@ def test_her_cartilage_mri_and_ligaments_share_frames(shared_data):
     for i in range(0, 60, 6):
         exact = coal_distance(*halves[0], mri.poses[i]) * 1e3
         assert abs(exact - med[i]) < 0.03  # mm: the tangent-plane query against coal's exact mesh distance
+
+
+def test_a_subject_side_that_contradicts_her_bodies_is_refused(tmp_path):
+    """A right knee's bodies (OpenSim's _r) declared a left knee would swap her compartments: refused at load."""
+    from kneeopt.kinds.registry import ProblemFileError, load_problem
+
+    text = (Path(__file__).resolve().parents[1] / "problems" / "jam_lenhart2015_subject.toml").read_text()
+    (tmp_path / "p.toml").write_text(text.replace('side = "right"', 'side = "left"'))
+    with pytest.raises(ProblemFileError, match=r"key 'side': 'left', but the bodies femur_distal_r and "
+                                               r"tibia_proximal_r are those of a right knee"):
+        load_problem(tmp_path / "p.toml")
+    (tmp_path / "q.toml").write_text(text.replace('side = "right"\n', ""))
+    assert load_problem(tmp_path / "q.toml").spec.side == "right"  # taken from the bodies

@@ -50,7 +50,13 @@ def load_subject_table(t: Table, source: Path) -> SubjectSpec:
     tibia: str = t.get("tibia", str, "tibia_proximal_r")
     if femur == tibia:
         t.fail("tibia", f"the femur and the tibia must be two bodies, both are '{femur}'")
-    side: str = t.get("side", str, "right", SIDES)
+    from ...model.mirror import side_of_bodies
+
+    of_bodies = side_of_bodies(femur, tibia)  # OpenSim's _r / _l
+    side: str = t.get("side", str, of_bodies or "right", SIDES)
+    if of_bodies is not None and side != of_bodies:
+        t.fail("side", f"'{side}', but the bodies {femur} and {tibia} are those of a {of_bodies} knee: her meshes, "
+                       f"ligaments and motion would be read on the other side (medial taken for lateral)")
     surfaces = _surfaces(t.table("surfaces", required=True))
     lt = t.table("ligaments", required=True)
     ligaments = lt.path_value("file")
