@@ -34,6 +34,10 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out, text)
     assert mech.anatomy is not None and mirrored.anatomy is not None  # set by Mechanism.__post_init__
     print(f"wrote {out}: a {mirrored.anatomy.side} knee, the mirror of {args.mech} (a {mech.anatomy.side} knee) "
-          f"through its sagittal plane ({len(mech.points)} points, {len(mech.joints)} joints, "
-          f"{len(mech.closures)} closures)")
+          f"through its sagittal plane ({_count(len(mech.points), 'point')}, {_count(len(mech.joints), 'joint')}, "
+          f"{_count(len(mech.closures), 'closure')})")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
