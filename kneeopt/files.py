@@ -230,7 +230,8 @@ def _name_max(folder: Path) -> int:
         return 255
 
 
-#: the characters the atomic writer's temporary file adds to a file's name (``.NAME.XXXXXXXX.tmp``)
+#: the characters the atomic writer's temporary file adds to a file's name: a leading dot, a dot, mkstemp's 8 random
+#: characters and ".tmp"
 _TEMP_NAME_EXTRA = 14
 
 

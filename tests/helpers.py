@@ -90,3 +90,20 @@ def assert_says(text: str, fragment: str, digits: float = 1.0) -> None:
             return
         problems.append(", ".join(bad))
     raise AssertionError(f"{fragment!r}: numbers differ: {'; '.join(problems)}")
+
+
+def assert_one_error_line(command: str, code, out: str, err: str, expect=(), *, warnings: bool = True) -> str:
+    """The judge of a refused damaged input: exit 1, no traceback, one ``kneeopt COMMAND: error: ...`` line, last,
+    holding every string of ``expect``; before it only kneeopt's own one-line warnings (none where ``warnings`` is
+    False). Returns the error line."""
+    assert "Traceback" not in err
+    assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    warning = f"kneeopt {command}: warning: "
+    others = [ln for ln in lines[:-1] if not (warnings and ln.startswith(warning))]
+    assert lines and not others, f"stderr has {len(lines)} lines: {err!r}"
+    line = lines[-1]
+    assert line.startswith(f"kneeopt {command}: error: "), line
+    for s in expect:
+        assert s in line, f"{s!r} not in {line!r}"
+    return line

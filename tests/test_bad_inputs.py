@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_one_error_line
 
 from kneeopt.cli import main
 
@@ -811,16 +812,7 @@ def test_damaged_input(c: Case, tmp_path, capsys):
         assert code == 0, err
         c.ok(tmp_path, out)
         return
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
-    assert "Traceback" not in err
-    # one error line, last; before it only kneeopt's own one-line warnings
-    others = [ln for ln in lines[:-1] if not ln.startswith(f"kneeopt {c.command}: warning: ")]
-    assert lines and not others, f"stderr has {len(lines)} lines: {err!r}"
-    line = lines[-1]
-    assert line.startswith(f"kneeopt {c.command}: error: "), line
-    for s in c.expect:
-        assert s in line, f"{s!r} not in {line!r}"
+    assert_one_error_line(c.command, code, out, err, c.expect)
 
 
 def test_corpus_size_and_spread():

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_one_error_line
 
 from kneeopt.cli import main
 from kneeopt.model import load_mechanism, mirror_mechanism
@@ -188,13 +189,7 @@ def test_damaged_mirror_input(c: Case, tmp_path: Path, capsys: pytest.CaptureFix
         assert code == 0, err
         c.ok(tmp_path, out)
         return
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
-    others = [ln for ln in lines[:-1] if not ln.startswith("kneeopt mirror: warning: ")]
-    assert lines and not others, f"stderr has {len(lines)} lines: {err!r}"
-    assert lines[-1].startswith("kneeopt mirror: error: "), lines[-1]
-    for s in c.expect:
-        assert s in lines[-1], f"{s!r} not in {lines[-1]!r}"
+    assert_one_error_line("mirror", code, out, err, c.expect)
     assert not (tmp_path / "out.urdf").exists()
     leftovers = sorted(set(os.listdir(tmp_path)) - set(before) - {"in.urdf", "f.txt"})
     assert leftovers == [], leftovers

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import ROOT, assert_one_error_line
 
 from kneeopt.cli import main
 from kneeopt.kinematics.sweep import sweep
@@ -320,12 +320,7 @@ def test_damaged_osim_input(c: Case, tmp_path, capsys):
         assert code == 0, err
         c.ok(tmp_path, out)
         return
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
-    assert len(lines) == 1, f"stderr has {len(lines)} lines: {err!r}"
-    assert lines[0].startswith(f"kneeopt {c.command}: error: "), lines[0]
-    for s in c.expect:
-        assert s in lines[0], f"{s!r} not in {lines[0]!r}"
+    assert_one_error_line(c.command, code, out, err, c.expect, warnings=False)
     assert set(tmp_path.iterdir()) == before, "a refused case left a file behind"
 
 

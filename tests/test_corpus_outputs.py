@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_one_error_line
 
 from kneeopt.cli import main
 from kneeopt.paths import project_urdf_file
@@ -493,14 +494,7 @@ def test_corpus_case(c: Case, shared, tmp_path, capsys):
         assert code == 0, err
         c.ok(tmp_path, out)
         return
-    assert code == 1, f"exit {code}; stdout: {out[-500:]!r}; stderr: {err[-500:]!r}"
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    others = [ln for ln in lines[:-1] if not ln.startswith(f"kneeopt {c.command}: warning: ")]
-    assert lines and not others, f"stderr has {len(lines)} lines: {err!r}"
-    line = lines[-1]
-    assert line.startswith(f"kneeopt {c.command}: error: "), line
-    for s in c.expect:
-        assert s in line, f"{s!r} not in {line!r}"
+    assert_one_error_line(c.command, code, out, err, c.expect)
     for rel in c.absent:
         p = Path(rel) if rel.startswith("/") else tmp_path / rel
         assert not p.exists(), f"{p} was written by a refused run"

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_one_error_line
 
 from kneeopt.cli import main
 from kneeopt.kinds.registry import load_problem
@@ -239,13 +240,8 @@ def test_damaged_study(c: Case, tmp_path, capsys, request):
             f = np.isfinite(want[k])
             assert (np.isfinite(got[k]) == f).all() and np.allclose(got[k][f], want[k][f], rtol=0, atol=1e-12), k
         return
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert code == 1, f"exit {code}; stderr: {err[-500:]!r}"
-    assert len(lines) == 1, f"stderr has {len(lines)} lines: {err!r}"
-    line = lines[0]
+    line = assert_one_error_line("solve", code, o, err, c.expect, warnings=False)
     assert line.startswith(f"kneeopt solve: error: {path}: "), line
-    for s in c.expect:
-        assert s in line, f"{s!r} not in {line!r}"
     assert not out.exists(), "refused after the output folder was made"
 
 

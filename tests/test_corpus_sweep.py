@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_says
+from helpers import assert_one_error_line, assert_says
 
 from kneeopt.cli import main
 
@@ -161,10 +161,7 @@ def test_sweep_corpus(case, tmp_path, capsys):
         assert code == 0, cap.err
         case.ok(tmp_path / "out", cap.out)
         return
-    assert code == 1
-    lines = [ln for ln in cap.err.strip().splitlines() if not ln.startswith("kneeopt sweep: warning: ")]
-    assert len(lines) == 1, cap.err
-    assert lines[0].startswith("kneeopt sweep: error: ")
+    line = assert_one_error_line("sweep", code, cap.out, cap.err)
     for words in case.expect:
-        assert_says(lines[0], words)  # the words, and the numbers to their last digit
+        assert_says(line, words)  # the words, and the numbers to their last digit
     assert not (tmp_path / "out" / "sweep.csv").exists()
