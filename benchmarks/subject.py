@@ -24,8 +24,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     from kneeopt.kinds.registry import load_problem
-    from kneeopt.kinds.subject.run import _compartment_meshes, build_anatomical, calibrate, read_inputs
-    from kneeopt.surfaces.contact import ArticularGap, coal_distance
+    from kneeopt.kinds.subject.run import _compartment_meshes, build_anatomical, calibrate, predict, read_inputs
+    from kneeopt.surfaces.contact import coal_distance
 
     warnings.simplefilter("ignore")
     spec = load_problem(ROOT / "problems" / "jam_lenhart2015_subject.toml").spec
@@ -37,11 +37,12 @@ def main() -> None:
         t0 = time.perf_counter()
         ana = build_anatomical(spec, inp)
         build.append(time.perf_counter() - t0)
+        pred = predict(inp, ana)  # the anatomical knee's errors, which the calibration's folds are judged beside
         t0 = time.perf_counter()
-        c = calibrate(spec, inp, ana)
+        c = calibrate(spec, inp, ana, pred)
         cal.append(time.perf_counter() - t0)
         ipopt.append(c.solve_time_s)
-    gap = ArticularGap(inp.femur_cartilage, inp.tibia_cartilage)
+    gap = inp.gap
     halves = _compartment_meshes(inp, spec.side)
     poses = inp.mri_poses
     t0 = time.perf_counter()

@@ -132,7 +132,7 @@ def mri_motion(res: SubjectResult) -> Motion:
     NAME_anatomical.urdf --motion mri_motion.csv` solves the mechanism at each frame's flexion and draws the MRI's
     pose beside it as a ghost."""
     spec = res.spec
-    poses = res.prediction_poses
+    poses = res.mri_poses
     return Motion(poses, driver=np.radians(res.prediction.flexion_deg), driver_name="flexion", driver_unit="rad",
                   fixed_frame=spec.tibia, moving_frame=spec.femur, anatomy=Anatomy(spec.femur, spec.tibia, spec.side))
 

@@ -41,6 +41,7 @@ class Inputs:
     mri_poses: FloatArray  # (n, 4, 4) the femur in the tibia frame [m]
     mri_gs: FloatArray  # (n, 6) Grood-Suntay [rad, m]
     anatomy: Anatomy
+    gap: ArticularGap  # the two cartilage sheets ready for distance queries (built once)
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ class SubjectResult:
     calibration: Calibration
     cartilage: CartilageCheck
     ligaments: LigamentStrains
-    prediction_poses: FloatArray = field(default_factory=lambda: np.zeros((0, 4, 4)))  # the MRI's, (n, 4, 4) [m]
+    mri_poses: FloatArray = field(default_factory=lambda: np.zeros((0, 4, 4)))  # the femur in the tibia frame [m]
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -152,7 +153,7 @@ def read_inputs(spec: SubjectSpec) -> Inputs:
         raise DataError(f"{spec.motion}: {len(motion.poses)} frame(s); the fibres' isometry needs a motion")
     anatomy = Anatomy(spec.femur, spec.tibia, spec.side)
     gs = anatomy.grood_suntay(motion.poses, spec.tibia, spec.femur)
-    return Inputs(fc, tc, bundles, motion.poses, gs, anatomy)
+    return Inputs(fc, tc, bundles, motion.poses, gs, anatomy, ArticularGap(fc, tc, _lateral(spec.side)))
 
 
 def _lateral(side: str) -> FloatArray:
@@ -161,7 +162,7 @@ def _lateral(side: str) -> FloatArray:
 
 def build_anatomical(spec: SubjectSpec, inp: Inputs) -> Anatomical:
     t0 = time.perf_counter()
-    gap = ArticularGap(inp.femur_cartilage, inp.tibia_cartilage, _lateral(spec.side))
+    gap = inp.gap
     sizes = sorted(set(spec.region_sizes) | {spec.contact_distance})
     regions_by_size = contact_regions_by_size(gap, inp.mri_poses, sizes)
     by_size = {size: [fit_compartment(r) for r in regions] for size, regions in regions_by_size.items()}
@@ -254,7 +255,7 @@ def _estimate(spec: SubjectSpec, inp: Inputs, mech: Mechanism, frames: list[int]
     return mech.with_parameters(res.solution.parameters), res.status, float(res.solution.solve_time_s)
 
 
-def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> Calibration:
+def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical, pred: Prediction) -> Calibration:
     from ...model.urdf import mechanism_to_urdf
 
     measured = _display(inp.mri_gs)
@@ -265,12 +266,11 @@ def calibrate(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> Calibration:
     for fit, test in (("flexing", "extending"), ("extending", "flexing")):
         mech, status, t = _estimate(spec, inp, ana.mechanism, split[fit])
         t_total += t
-        _, gs_fit = _sweep_at(mech, flex[split[fit]])
-        _, gs_test = _sweep_at(mech, flex[split[test]])
-        _, gs_ana = _sweep_at(ana.mechanism, flex[split[test]])
-        fit_rms, _ = _stats(_display(gs_fit) - measured[split[fit]])
-        test_rms, test_max = _stats(_display(gs_test) - measured[split[test]])
-        ana_rms, _ = _stats(_display(gs_ana) - measured[split[test]])
+        _, gs = _sweep_at(mech, flex)
+        err = _display(gs) - measured
+        fit_rms, _ = _stats(err[split[fit]])
+        test_rms, test_max = _stats(err[split[test]])
+        ana_rms, _ = _stats(pred.predicted[split[test]] - measured[split[test]])
         folds.append(Fold(fit, test, split[fit], split[test], status, fit_rms, test_rms, test_max, ana_rms, t))
     frames = list(range(len(flex)))
     mech, status, t = _estimate(spec, inp, ana.mechanism, frames)
@@ -295,8 +295,10 @@ def _check_values(spec: SubjectSpec) -> FloatArray:
     return np.arange(start, stop + 0.5 * step, step)
 
 
-def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[CartilageCheck, SweepResult]:
-    gap = ArticularGap(inp.femur_cartilage, inp.tibia_cartilage, _lateral(spec.side))
+def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[CartilageCheck, SweepResult, FloatArray]:
+    """The cartilage check along the mechanism's sweep over the check's flexion range; also returns the sweep and
+    its poses ``T_tibia_femur`` (n, 4, 4) [m]."""
+    gap = inp.gap
     try:
         res = sweep(ana.mechanism, "flexion", _check_values(spec))
     except InfeasiblePoseError as exc:
@@ -319,7 +321,7 @@ def check_cartilage(spec: SubjectSpec, inp: Inputs, ana: Anatomical) -> tuple[Ca
     check = CartilageCheck(np.degrees(np.asarray(res.motion.driver, float)), dist * 1e3, where * 1e3,
                            np.degrees(inp.mri_gs[:, 0]), mri_dist * 1e3, mri_where * 1e3, query_ms, coal_ms, diff,
                            np.degrees(res.intervals).tolist())
-    return check, res
+    return check, res, poses
 
 
 def _compartment_meshes(inp: Inputs, side: str) -> list[tuple[Surface, Surface]]:
@@ -333,12 +335,10 @@ def _compartment_meshes(inp: Inputs, side: str) -> list[tuple[Surface, Surface]]
     return out
 
 
-def ligament_strains(spec: SubjectSpec, inp: Inputs, res: SweepResult) -> LigamentStrains:
+def ligament_strains(spec: SubjectSpec, inp: Inputs, res: SweepResult, poses: FloatArray) -> LigamentStrains:
+    """Every femur-tibia bundle's strain along the sweep ``res`` (its poses ``T_tibia_femur`` (n, 4, 4) [m]) and the
+    MRI."""
     names = [n for n, b in inp.bundles.items() if set(b.bodies) == {spec.femur, spec.tibia}]
-    if res.motion.anatomy is not None:
-        poses = res.motion.anatomy.tibia_femur(res.motion.poses, res.motion.fixed_frame, res.motion.moving_frame)
-    else:
-        poses = res.motion.poses
     eye = np.tile(np.eye(4), (len(poses), 1, 1))
     eye_mri = np.tile(np.eye(4), (len(inp.mri_poses), 1, 1))
     slack = np.array([inp.bundles[n].slack_length for n in names])
@@ -367,13 +367,13 @@ def run_subject(spec: SubjectSpec, progress: Progress | None = None) -> SubjectR
     pred = predict(inp, ana)
     timings["prediction_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cal = calibrate(spec, inp, ana)
+    cal = calibrate(spec, inp, ana, pred)
     timings["calibration_s"] = time.perf_counter() - t0
     timings["calibration_ipopt_s"] = cal.solve_time_s
     step(3)
     t0 = time.perf_counter()
-    cart, res = check_cartilage(spec, inp, ana)
-    ligs = ligament_strains(spec, inp, res)
+    cart, res, poses = check_cartilage(spec, inp, ana)
+    ligs = ligament_strains(spec, inp, res, poses)
     timings["checks_s"] = time.perf_counter() - t0
     step(4)
     status = "solved" if pred.unsolved == 0 else f"{pred.unsolved} MRI frame(s) outside the mechanism's flexion range"
