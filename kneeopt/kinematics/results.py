@@ -142,6 +142,14 @@ class Fold:
         return f"the fold at {shown_value}" if self.joint is None else f"the limit of joint {self.joint} at {shown_value}"
 
 
+def past_folds(values: FloatArray, folds: list[Fold]) -> npt.NDArray[np.bool_]:
+    """(n,) bool: which of ``values`` lie past one of ``folds`` (a fold or a joint's limit) of the followed branch."""
+    out = np.zeros(len(values), dtype=bool)
+    for f in folds:
+        out |= np.isin(values, f.past)
+    return out
+
+
 @dataclass
 class PathResult:
     """Solutions along a list of driver values, all on one branch.
@@ -175,10 +183,7 @@ class PathResult:
     @property
     def past_fold(self) -> BoolArray:
         """(n,) bool: the requested value lies past a fold (or a joint's limit) of the followed branch."""
-        out = np.zeros(len(self.values), dtype=bool)
-        for f in self.folds:
-            out |= np.isin(self.values, f.past)
-        return out
+        return past_folds(self.values, self.folds)
 
     @property
     def iterations(self) -> int:

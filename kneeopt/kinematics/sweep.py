@@ -22,6 +22,7 @@ from ..model.mechanism import Mechanism
 from ..motion import Motion
 from ..units import display_unit, to_display
 from .drivers import Driver
+from .results import past_folds
 from .solver import ClosedLoopSolver, Fold, PathResult
 from .state import Kinematics
 
@@ -93,11 +94,8 @@ class SweepResult:
 
     @property
     def past_fold(self) -> npt.NDArray[np.bool_]:
-        """(n,) bool: the requested value lies past a fold of the followed branch."""
-        out = np.zeros(len(self.requested), dtype=bool)
-        for f in self.folds:
-            out |= np.isin(self.requested, f.past)
-        return out
+        """(n,) bool: the requested value lies past a fold (or a joint's limit) of the followed branch."""
+        return past_folds(self.requested, self.folds)
 
     @property
     def unsolved_values(self) -> FloatArray:
